@@ -10,7 +10,8 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .contacts import no_contact, touching_loads
+from .contacts import check_overlap, contact_math, no_contact
+from .hertz import COL_BETA, COL_ESTAR, COL_GSTAR, COL_MU_R, COL_MU_S
 from .vector import carry_by, cos_sin, cross, dot
 
 BOND_INTACT = 0
@@ -19,7 +20,196 @@ BOND_SHEAR = 2
 BOND_LOST = 3
 
 
-@njit(cache=True, parallel=True)
+# Bonds are processed in blocks of BLOCK: gather each bond's inputs into a column of one scratch
+# array, compute every bond of the block in loops that touch nothing but that array (LLVM
+# vectorises them: it would not with the particles' rows gathered by index, with two arrays that
+# might alias, or with calls to cos and sin inside), then write the results back bond by bond.
+# The same arithmetic runs for every bond; which results are kept (bonded or broken, touching or
+# apart, lost or broken this step) is decided on the way back.
+BLOCK = 64
+# input rows
+X_DX, X_VI, X_VJ, X_WI, X_WJ, X_NORMAL, X_FS, X_MB, X_HIST, X_HIST_NORMAL = 0, 3, 6, 9, 12, 15, 18, 21, 24, 27
+X_RI, X_RJ, X_INV_MI, X_INV_MJ, X_FN, X_MN, X_ESTAR, X_GSTAR, X_BETA, X_MU_S, X_MU_R = range(30, 41)
+X_RB, X_KN, X_KT, X_INTACT = range(41, 45)
+# rows computed in the block: the geometry first, then the carry angle's cosines and sines, then the results
+Y_NV, Y_DIST, Y_DELTA, Y_PHI, Y_COS, Y_SIN, Y_COS2, Y_SIN2 = 45, 48, 49, 50, 51, 52, 53, 54
+Y_CF, Y_CTI, Y_CTJ, Y_HIST, Y_BF, Y_BTI, Y_BTJ, Y_FS, Y_MB, Y_VREL, Y_WREL = range(55, 88, 3)
+Y_CWORK, Y_AI, Y_FN, Y_MN, Y_SIGMA, Y_TAU = range(88, 94)
+N_ROWS = 94
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _col3(X, row, k):
+    return (X[row, k], X[row + 1, k], X[row + 2, k])
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _set3(Y, row, k, v):
+    Y[row, k] = v[0]
+    Y[row + 1, k] = v[1]
+    Y[row + 2, k] = v[2]
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def bond_math(nv, n_old, vi, vj, wi, wj, a_i, a_j, fn, fs, mn, mb, rb, kn, kt, phi, cos_phi, sin_phi, dt):
+    """One step of an intact bond (MODEL.md sections 4 and 5), without side effects.
+
+    Second-order objective update: relative motion measured in the mid-step frame (normal n_mid
+    half-way between the old normal n_old and the new nv), the stored shear force and bending
+    moment carried half-way, incremented, then carried the other half, each carry also turning them
+    by phi, half the step's mean spin about n. The tilt n_old -> n_mid equals the tilt n_mid -> nv
+    (same cosine (1 + c)/L and axis n_old x nv / L, L = |n_old + nv|). Using the end-of-step normal
+    instead shortens a spinning bond by pi d Omega dt per turn.
+    Returns (F_n, M_n, shear force, bending moment, contact-point relative velocity, relative spin,
+    sigma, tau) with the stresses of MODEL.md section 4.
+    """
+    c = dot(n_old, nv)
+    n_mid = nv
+    c_half = 1.0
+    k_half = (0.0, 0.0, 0.0)
+    if c > -1.0:
+        inv_len = 1.0 / math.sqrt(2.0 + 2.0 * c)
+        n_mid = ((n_old[0] + nv[0]) * inv_len, (n_old[1] + nv[1]) * inv_len, (n_old[2] + nv[2]) * inv_len)
+        c_half = (1.0 + c) * inv_len
+        k = cross(n_old, nv)
+        k_half = (k[0] * inv_len, k[1] * inv_len, k[2] * inv_len)
+    r_half = 1.0 / (1.0 + c_half)
+    wxi = cross(wi, n_mid)
+    wxj = cross(wj, n_mid)
+    v_rel = (vj[0] - a_j * wxj[0] - vi[0] - a_i * wxi[0],
+             vj[1] - a_j * wxj[1] - vi[1] - a_i * wxi[1],
+             vj[2] - a_j * wxj[2] - vi[2] - a_i * wxi[2])
+    w_rel = (wj[0] - wi[0], wj[1] - wi[1], wj[2] - wi[2])
+    v_n = dot(v_rel, n_mid)
+    w_n = dot(w_rel, n_mid)
+    v_t = (v_rel[0] - v_n * n_mid[0], v_rel[1] - v_n * n_mid[1], v_rel[2] - v_n * n_mid[2])
+    w_t = (w_rel[0] - w_n * n_mid[0], w_rel[1] - w_n * n_mid[1], w_rel[2] - w_n * n_mid[2])
+    s = carry_by(fs, c_half, k_half, r_half, n_mid, phi, cos_phi, sin_phi)
+    m = carry_by(mb, c_half, k_half, r_half, n_mid, phi, cos_phi, sin_phi)
+
+    area = math.pi * rb * rb
+    polar = 0.5 * area * rb * rb
+    f_n = fn - v_n * kn * area * dt
+    m_n = mn - w_n * kt * polar * dt
+    c_s = kt * area * dt
+    c_b = kn * 0.5 * polar * dt
+    s = carry_by((s[0] - v_t[0] * c_s, s[1] - v_t[1] * c_s, s[2] - v_t[2] * c_s), c_half, k_half, r_half, nv,
+                 phi, cos_phi, sin_phi)
+    m = carry_by((m[0] - w_t[0] * c_b, m[1] - w_t[1] * c_b, m[2] - w_t[2] * c_b), c_half, k_half, r_half, nv,
+                 phi, cos_phi, sin_phi)
+    lever = rb / polar
+    sigma = -f_n / area + 2.0 * math.sqrt(dot(m, m)) * lever
+    tau = math.sqrt(dot(s, s)) / area + abs(m_n) * lever
+    return f_n, m_n, s, m, v_rel, w_rel, sigma, tau
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _gather_bond(b, k, X, pos, vel, omega, radius, inv_mass, mat, bond_i, bond_j, state, fn, fs, mn, mb,
+                 normal, bond_radius, kn, kt, hist, hist_normal, table, update):
+    i = bond_i[b]
+    j = bond_j[b]
+    mi = mat[i]
+    mj = mat[j]
+    for d in range(3):
+        X[X_DX + d, k] = pos[j, d] - pos[i, d]
+        X[X_VI + d, k] = vel[i, d]
+        X[X_VJ + d, k] = vel[j, d]
+        X[X_WI + d, k] = omega[i, d]
+        X[X_WJ + d, k] = omega[j, d]
+        X[X_NORMAL + d, k] = normal[b, d]
+        X[X_FS + d, k] = fs[b, d]
+        X[X_MB + d, k] = mb[b, d]
+        X[X_HIST + d, k] = hist[b, d]
+        X[X_HIST_NORMAL + d, k] = hist_normal[b, d]
+    X[X_RI, k] = radius[i]
+    X[X_RJ, k] = radius[j]
+    X[X_INV_MI, k] = inv_mass[i]
+    X[X_INV_MJ, k] = inv_mass[j]
+    X[X_FN, k] = fn[b]
+    X[X_MN, k] = mn[b]
+    X[X_ESTAR, k] = table[mi, mj, COL_ESTAR]
+    X[X_GSTAR, k] = table[mi, mj, COL_GSTAR]
+    X[X_BETA, k] = table[mi, mj, COL_BETA]
+    X[X_MU_S, k] = table[mi, mj, COL_MU_S]
+    X[X_MU_R, k] = table[mi, mj, COL_MU_R]
+    X[X_RB, k] = bond_radius[b]
+    X[X_KN, k] = kn[b]
+    X[X_KT, k] = kt[b]
+    X[X_INTACT, k] = 1.0 if update and state[b] == BOND_INTACT else 0.0
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _pair_geometry(k, S, dt):
+    """Column k of a block: distance, unit normal, overlap and the carry angle phi, half the
+    step's mean spin about n (the bond carries its loads by it twice, the contact once by 2 phi)."""
+    dx = _col3(S, X_DX, k)
+    dist = math.sqrt(dot(dx, dx))
+    inv_d = 1.0 / dist
+    nv = (dx[0] * inv_d, dx[1] * inv_d, dx[2] * inv_d)
+    _set3(S, Y_NV, k, nv)
+    S[Y_DIST, k] = dist
+    S[Y_DELTA, k] = S[X_RI, k] + S[X_RJ, k] - dist
+    S[Y_PHI, k] = 0.25 * (dot(_col3(S, X_WI, k), nv) + dot(_col3(S, X_WJ, k), nv)) * dt
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _carry_trig(k, S):
+    """Cosine and sine of phi (the bond's carries) and of 2 phi (the contact's): from phi's for an
+    intact bond, as in the general contact path otherwise."""
+    cos_phi, sin_phi = cos_sin(S[Y_PHI, k])
+    S[Y_COS, k] = cos_phi
+    S[Y_SIN, k] = sin_phi
+    if S[X_INTACT, k] != 0.0:
+        S[Y_COS2, k] = 1.0 - 2.0 * sin_phi * sin_phi
+        S[Y_SIN2, k] = 2.0 * sin_phi * cos_phi
+    else:
+        S[Y_COS2, k], S[Y_SIN2, k] = cos_sin(2.0 * S[Y_PHI, k])
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _bonded_pair_math(k, S, dt):
+    """Column k of a block: the pair's Hertz-Mindlin contact and its bond's step."""
+    nv = _col3(S, Y_NV, k)
+    ri = S[X_RI, k]
+    rj = S[X_RJ, k]
+    delta = S[Y_DELTA, k]
+    phi = S[Y_PHI, k]
+    vi = _col3(S, X_VI, k)
+    vj = _col3(S, X_VJ, k)
+    wi = _col3(S, X_WI, k)
+    wj = _col3(S, X_WJ, k)
+    force, t_i, t_j, work, spring = contact_math(
+        nv, delta, ri, rj, vi, vj, wi, wj, S[X_INV_MI, k], S[X_INV_MJ, k], S[X_ESTAR, k], S[X_GSTAR, k],
+        S[X_BETA, k], S[X_MU_S, k], S[X_MU_R, k], _col3(S, X_HIST, k), _col3(S, X_HIST_NORMAL, k), 2.0 * phi,
+        S[Y_COS2, k], S[Y_SIN2, k], dt)
+    a_i = ri - 0.5 * delta
+    a_j = rj - 0.5 * delta
+    f_n, m_n, s, m, v_rel, w_rel, sigma, tau = bond_math(
+        nv, _col3(S, X_NORMAL, k), vi, vj, wi, wj, a_i, a_j, S[X_FN, k], _col3(S, X_FS, k), S[X_MN, k],
+        _col3(S, X_MB, k), S[X_RB, k], S[X_KN, k], S[X_KT, k], phi, S[Y_COS, k], S[Y_SIN, k], dt)
+    nxs = cross(nv, s)
+    couple = (m_n * nv[0] + m[0], m_n * nv[1] + m[1], m_n * nv[2] + m[2])
+    _set3(S, Y_CF, k, force)
+    _set3(S, Y_CTI, k, t_i)
+    _set3(S, Y_CTJ, k, t_j)
+    _set3(S, Y_HIST, k, spring)
+    _set3(S, Y_BF, k, (f_n * nv[0] + s[0], f_n * nv[1] + s[1], f_n * nv[2] + s[2]))
+    # r_i x (-F) with r_i = a_i n, r_j x F with r_j = -a_j n
+    _set3(S, Y_BTI, k, (-couple[0] - a_i * nxs[0], -couple[1] - a_i * nxs[1], -couple[2] - a_i * nxs[2]))
+    _set3(S, Y_BTJ, k, (couple[0] - a_j * nxs[0], couple[1] - a_j * nxs[1], couple[2] - a_j * nxs[2]))
+    _set3(S, Y_FS, k, s)
+    _set3(S, Y_MB, k, m)
+    _set3(S, Y_VREL, k, v_rel)
+    _set3(S, Y_WREL, k, w_rel)
+    S[Y_CWORK, k] = work
+    S[Y_AI, k] = a_i
+    S[Y_FN, k] = f_n
+    S[Y_MN, k] = m_n
+    S[Y_SIGMA, k] = sigma
+    S[Y_TAU, k] = tau
+
+
+@njit(cache=True, error_model="numpy", parallel=True)
 def bond_loads(dt, step, update, contacts, breakage, P, B, bond_state, table, diag):
     """Write every bonded pair's loads this step; with `update`, advance the intact bonds first.
 
@@ -37,111 +227,69 @@ def bond_loads(dt, step, update, contacts, breakage, P, B, bond_state, table, di
     force, torque_i, torque_j, rel_vel, rel_spin = B.force, B.torque_i, B.torque_j, B.rel_vel, B.rel_spin
     event_step, event_sigma, event_tau, event_pos = B.event_step, B.event_sigma, B.event_tau, B.event_pos
     hist, hist_normal, contact_work = B.hist, B.hist_normal, B.contact_work
-    for b in prange(bond_i.shape[0]):
-        i = bond_i[b]
-        j = bond_j[b]
-        dx = (pos[j, 0] - pos[i, 0], pos[j, 1] - pos[i, 1], pos[j, 2] - pos[i, 2])
-        dist = math.sqrt(dot(dx, dx))
-        inv_d = 1.0 / dist
-        nv = (dx[0] * inv_d, dx[1] * inv_d, dx[2] * inv_d)
-        delta = radius[i] + radius[j] - dist
-        wi = (omega[i, 0], omega[i, 1], omega[i, 2])
-        wj = (omega[j, 0], omega[j, 1], omega[j, 2])
-        # half the step's mean spin about n: the bond carries its loads by it twice, the contact once by 2 phi
-        phi = 0.25 * (dot(wi, nv) + dot(wj, nv)) * dt
-        intact = bond_state[b] == BOND_INTACT and update
-        cos_phi = 1.0
-        sin_phi = 0.0
-        if intact:
-            cos_phi, sin_phi = cos_sin(phi)
-        if contacts and delta > 0.0:
-            touching_loads(i, j, b, nv, delta, wi, wj, 2.0 * phi, intact, 1.0 - 2.0 * sin_phi * sin_phi,
-                           2.0 * sin_phi * cos_phi, vel, radius, inv_mass, mat, hist, hist_normal, table, dt,
-                           force, torque_i, torque_j, contact_work, diag)
-        else:
-            no_contact(b, hist, force, torque_i, torque_j, contact_work)
-        if not intact:
-            continue
-        a_i = radius[i] - 0.5 * delta
-        a_j = radius[j] - 0.5 * delta
-        if dist > reach[b]:  # contact radii no longer overlap (MODEL.md section 4: loss)
-            _retire(b, BOND_LOST, step, 0.0, 0.0, pos, i, a_i, nv, bond_state, event_step, event_sigma, event_tau,
-                    event_pos)
-            continue
-        # Second-order objective update: relative motion measured in the mid-step frame (normal
-        # n_mid between the old and the new normal), the stored shear force and bending moment
-        # carried half-way, incremented, then carried the other half (MODEL.md section 5). Using
-        # the end-of-step normal instead shortens a spinning bond by pi d Omega dt per turn.
-        n_old = (normal[b, 0], normal[b, 1], normal[b, 2])
-        n_sum = (n_old[0] + nv[0], n_old[1] + nv[1], n_old[2] + nv[2])
-        n_len = math.sqrt(dot(n_sum, n_sum))
-        n_mid = nv
-        if n_len > 0.0:
-            inv_len = 1.0 / n_len
-            n_mid = (n_sum[0] * inv_len, n_sum[1] * inv_len, n_sum[2] * inv_len)
-        wxi = cross(wi, n_mid)
-        wxj = cross(wj, n_mid)
-        v_rel = (vel[j, 0] - a_j * wxj[0] - vel[i, 0] - a_i * wxi[0],
-                 vel[j, 1] - a_j * wxj[1] - vel[i, 1] - a_i * wxi[1],
-                 vel[j, 2] - a_j * wxj[2] - vel[i, 2] - a_i * wxi[2])
-        w_rel = (wj[0] - wi[0], wj[1] - wi[1], wj[2] - wi[2])
-        v_n = dot(v_rel, n_mid)
-        w_n = dot(w_rel, n_mid)
-        v_t = (v_rel[0] - v_n * n_mid[0], v_rel[1] - v_n * n_mid[1], v_rel[2] - v_n * n_mid[2])
-        w_t = (w_rel[0] - w_n * n_mid[0], w_rel[1] - w_n * n_mid[1], w_rel[2] - w_n * n_mid[2])
-        c1 = dot(n_old, n_mid)
-        k1 = cross(n_old, n_mid)
-        r1 = 1.0 / (1.0 + c1)
-        s = carry_by((fs[b, 0], fs[b, 1], fs[b, 2]), c1, k1, r1, n_mid, phi, cos_phi, sin_phi)
-        m = carry_by((mb[b, 0], mb[b, 1], mb[b, 2]), c1, k1, r1, n_mid, phi, cos_phi, sin_phi)
-
-        rb = bond_radius[b]
-        area = math.pi * rb * rb
-        polar = 0.5 * area * rb * rb
-        f_n = fn[b] - v_n * kn[b] * area * dt
-        m_n = mn[b] - w_n * kt[b] * polar * dt
-        c_s = kt[b] * area * dt
-        c_b = kn[b] * 0.5 * polar * dt
-        c2 = dot(n_mid, nv)
-        k2 = cross(n_mid, nv)
-        r2 = 1.0 / (1.0 + c2)
-        s = carry_by((s[0] - v_t[0] * c_s, s[1] - v_t[1] * c_s, s[2] - v_t[2] * c_s), c2, k2, r2, nv,
-                     phi, cos_phi, sin_phi)
-        m = carry_by((m[0] - w_t[0] * c_b, m[1] - w_t[1] * c_b, m[2] - w_t[2] * c_b), c2, k2, r2, nv,
-                     phi, cos_phi, sin_phi)
-
-        fn[b] = f_n
-        mn[b] = m_n
-        for d in range(3):
-            fs[b, d] = s[d]
-            mb[b, d] = m[d]
-            normal[b, d] = nv[d]
-            rel_vel[b, d] = v_rel[d]
-            rel_spin[b, d] = w_rel[d]
-
-        if breakage:
-            inv_area = 1.0 / area
-            lever = rb / polar
-            sigma = -f_n * inv_area + 2.0 * math.sqrt(dot(m, m)) * lever
-            tau = math.sqrt(dot(s, s)) * inv_area + abs(m_n) * lever
-            if sigma >= sigma_max[b]:
-                _retire(b, BOND_TENSILE, step, sigma, tau, pos, i, a_i, nv, bond_state, event_step, event_sigma,
+    nb = bond_i.shape[0]
+    for blk in prange((nb + BLOCK - 1) // BLOCK):
+        lo = blk * BLOCK
+        width = min(nb, lo + BLOCK) - lo
+        S = np.zeros((N_ROWS, BLOCK))  # columns past `width` stay zero: computed, never used
+        for k in range(width):
+            _gather_bond(lo + k, k, S, pos, vel, omega, radius, inv_mass, mat, bond_i, bond_j, bond_state, fn, fs,
+                         mn, mb, normal, bond_radius, kn, kt, hist, hist_normal, table, update)
+        for k in range(BLOCK):
+            _pair_geometry(k, S, dt)
+        for k in range(width):
+            _carry_trig(k, S)
+        for k in range(BLOCK):
+            _bonded_pair_math(k, S, dt)
+        for k in range(width):
+            b = lo + k
+            i = bond_i[b]
+            delta = S[Y_DELTA, k]
+            if contacts and delta > 0.0:
+                check_overlap(i, bond_j[b], delta, radius[i], radius[bond_j[b]], diag)
+                for d in range(3):
+                    hist[b, d] = S[Y_HIST + d, k]
+                    hist_normal[b, d] = S[Y_NV + d, k]
+                    force[b, d] = S[Y_CF + d, k]
+                    torque_i[b, d] = S[Y_CTI + d, k]
+                    torque_j[b, d] = S[Y_CTJ + d, k]
+                contact_work[b] = S[Y_CWORK, k]
+            else:
+                no_contact(b, hist, force, torque_i, torque_j, contact_work)
+            if S[X_INTACT, k] == 0.0:
+                continue
+            nv = _col3(S, Y_NV, k)
+            a_i = S[Y_AI, k]
+            if S[Y_DIST, k] > reach[b]:  # contact radii no longer overlap (MODEL.md section 4: loss)
+                _retire(b, BOND_LOST, step, 0.0, 0.0, pos, i, a_i, nv, bond_state, event_step, event_sigma,
                         event_tau, event_pos)
                 continue
-            if tau >= tau_max[b]:
-                _retire(b, BOND_SHEAR, step, sigma, tau, pos, i, a_i, nv, bond_state, event_step, event_sigma,
-                        event_tau, event_pos)
-                continue
+            fn[b] = S[Y_FN, k]
+            mn[b] = S[Y_MN, k]
+            for d in range(3):
+                fs[b, d] = S[Y_FS + d, k]
+                mb[b, d] = S[Y_MB + d, k]
+                normal[b, d] = nv[d]
+                rel_vel[b, d] = S[Y_VREL + d, k]
+                rel_spin[b, d] = S[Y_WREL + d, k]
+            if breakage:
+                sigma = S[Y_SIGMA, k]
+                tau = S[Y_TAU, k]
+                if sigma >= sigma_max[b]:
+                    _retire(b, BOND_TENSILE, step, sigma, tau, pos, i, a_i, nv, bond_state, event_step,
+                            event_sigma, event_tau, event_pos)
+                    continue
+                if tau >= tau_max[b]:
+                    _retire(b, BOND_SHEAR, step, sigma, tau, pos, i, a_i, nv, bond_state, event_step,
+                            event_sigma, event_tau, event_pos)
+                    continue
+            for d in range(3):
+                force[b, d] += S[Y_BF + d, k]
+                torque_i[b, d] += S[Y_BTI + d, k]
+                torque_j[b, d] += S[Y_BTJ + d, k]
 
-        nxs = cross(nv, s)
-        for d in range(3):
-            force[b, d] += f_n * nv[d] + s[d]
-            couple = m_n * nv[d] + m[d]
-            torque_j[b, d] += couple - a_j * nxs[d]  # r_j x F with r_j = -a_j n
-            torque_i[b, d] += -couple - a_i * nxs[d]  # r_i x (-F) with r_i = a_i n
 
-
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _retire(b, mode, step, sigma, tau, pos, i, a_i, nv, state, event_step, event_sigma, event_tau, event_pos):
     """Record the bond's end; from this step on it carries no load (its pair's contact remains)."""
     state[b] = mode
@@ -152,7 +300,7 @@ def _retire(b, mode, step, sigma, tau, pos, i, a_i, nv, state, event_step, event
         event_pos[b, d] = pos[i, d] + a_i * nv[d]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _damp(alpha_n, alpha_t, load, nv, rate):
     """Local non-viscous damping of one load (force or moment) against a relative rate."""
     l_n = dot(load, nv)
@@ -165,7 +313,7 @@ def _damp(alpha_n, alpha_t, load, nv, rate):
     return (c_n * nv[0] + c_t * r_t[0], c_n * nv[1] + c_t * r_t[1], c_n * nv[2] + c_t * r_t[2])
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, error_model="numpy", parallel=True)
 def bond_damping(force, torque, vel, inv_mass, inv_inertia, bond_i, bond_j, state, normal, rel_vel, rel_spin,
                  alpha_n, alpha_t, damp_force, damp_torque, damp_work, dt):
     """Damping load on j of each intact bond from the pair's unbalanced relative load (MODEL.md 4).
@@ -203,7 +351,7 @@ def bond_damping(force, torque, vel, inv_mass, inv_inertia, bond_i, bond_j, stat
         damp_work[b] -= dt * (dot(df, dv) + dot(dm, (rel_spin[b, 0], rel_spin[b, 1], rel_spin[b, 2])))
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def bond_frequency_bound(n, bond_i, bond_j, radius, pos, inv_mass, inv_inertia, bond_radius, kn, kt):
     """Upper bound on the highest angular frequency of the bond network (MODEL.md section 6).
 

@@ -23,13 +23,13 @@ STATUS_UNSTABLE = 2
 MAX_OVERLAP_FRACTION = 0.5
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _effective_mass(inv_a, inv_b):
     s = inv_a + inv_b
     return 1.0 / s if s > 0.0 else 0.0  # 0: both bodies driven, no damping needed
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _work_taken(f_damp_n, nv, f_t, v_rel, roll_a, w_a, roll_b, w_b, dt):
     """-(power of the non-Hertzian loads) dt: the force on body j (normal damping along n plus the
     tangential force) against the contact-point relative velocity, and each rolling torque against
@@ -41,7 +41,7 @@ def _work_taken(f_damp_n, nv, f_t, v_rel, roll_a, w_a, roll_b, w_b, dt):
     return -power * dt
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def no_contact(p, hist, out_force, out_ti, out_tj, out_work):
     for d in range(3):
         hist[p, d] = 0.0
@@ -51,56 +51,71 @@ def no_contact(p, hist, out_force, out_ti, out_tj, out_work):
     out_work[p] = 0.0
 
 
-@njit(cache=True, inline="always")
-def touching_loads(i, j, p, nv, delta, wi, wj, phi, have_trig, cos_phi, sin_phi, vel, radius, inv_mass, mat, hist,
-                   hist_normal, table, dt, out_force, out_ti, out_tj, out_work, diag):
-    """Hertz-Mindlin loads of a touching pair (i, j) (delta > 0) whose contact spring is hist[p]:
-    out_force[p] is the force on j (on i: minus it), out_ti/out_tj[p] the torques, out_work[p] the
-    work the non-Hertzian part of the loads (normal damping, tangential force, rolling resistance)
-    takes out of the pair this step, for the energy ledger (MODEL.md 2, 3 and 9). The caller has
-    computed the unit normal nv, the spins and the spring's carry angle phi = (w_i + w_j)/2 . n dt
-    (with have_trig: also its cosine and sine, else they are computed here if the pair has friction)."""
-    ri = radius[i]
-    rj = radius[j]
-    if delta > MAX_OVERLAP_FRACTION * min(ri, rj):
-        diag[1] = i
-        diag[2] = j
+@njit(cache=True, error_model="numpy", inline="always")
+def contact_math(nv, delta, ri, rj, vi, vj, wi, wj, inv_mi, inv_mj, e_star, g_star, beta, mu_s, mu_r, s, n_old,
+                 phi, cos_phi, sin_phi, dt):
+    """Hertz-Mindlin loads of a touching pair (i, j) (delta > 0), without side effects, so that a
+    block of pairs vectorises (kernels/bonds.py). nv is the unit normal from i to j, s the contact
+    spring last stored with normal n_old, phi = (w_i + w_j)/2 . n dt its carry angle with cos_phi
+    and sin_phi (used with friction only). Returns the force on j (on i: minus it), the torques on
+    i and j, the work the non-Hertzian part of the loads (normal damping, tangential force,
+    rolling resistance) takes out of the pair this step (MODEL.md 2, 3 and 9), and the new spring."""
     a_i = ri - 0.5 * delta
     a_j = rj - 0.5 * delta
     # contact-point velocities: r_i = a_i n, r_j = -a_j n (MODEL.md section 2)
     wxri = cross(wi, nv)
     wxrj = cross(wj, nv)
-    v_rel = (vel[j, 0] - a_j * wxrj[0] - vel[i, 0] - a_i * wxri[0],
-             vel[j, 1] - a_j * wxrj[1] - vel[i, 1] - a_i * wxri[1],
-             vel[j, 2] - a_j * wxrj[2] - vel[i, 2] - a_i * wxri[2])
-    mi = mat[i]
-    mj = mat[j]
-    mu_s = table[mi, mj, COL_MU_S]
-    s = (hist[p, 0], hist[p, 1], hist[p, 2])
+    v_rel = (vj[0] - a_j * wxrj[0] - vi[0] - a_i * wxri[0],
+             vj[1] - a_j * wxrj[1] - vi[1] - a_i * wxri[1],
+             vj[2] - a_j * wxrj[2] - vi[2] - a_i * wxri[2])
     if mu_s != 0.0:
-        n_old = (hist_normal[p, 0], hist_normal[p, 1], hist_normal[p, 2])
-        if not have_trig:
-            cos_phi, sin_phi = cos_sin(phi)
         c = dot(n_old, nv)
         s = carry_by(s, c, cross(n_old, nv), 1.0 / (1.0 + c), nv, phi, cos_phi, sin_phi)
     r_star = ri * rj / (ri + rj)
-    m_star = _effective_mass(inv_mass[i], inv_mass[j])
-    f_n, f_nh, f_t, s, _ = hertz_mindlin(delta, nv, v_rel, r_star, m_star, table[mi, mj, COL_ESTAR],
-                                         table[mi, mj, COL_GSTAR], table[mi, mj, COL_BETA], mu_s, s, dt)
+    m_star = _effective_mass(inv_mi, inv_mj)
+    f_n, f_nh, f_t, s, _ = hertz_mindlin(delta, nv, v_rel, r_star, m_star, e_star, g_star, beta, mu_s, s, dt)
+    force = (f_n * nv[0] + f_t[0], f_n * nv[1] + f_t[1], f_n * nv[2] + f_t[2])
+    nxf = cross(nv, f_t)
+    roll_i = rolling_torque(mu_r, f_nh, a_i, wi)
+    roll_j = rolling_torque(mu_r, f_nh, a_j, wj)
+    t_i = (-a_i * nxf[0] + roll_i[0], -a_i * nxf[1] + roll_i[1], -a_i * nxf[2] + roll_i[2])
+    t_j = (-a_j * nxf[0] + roll_j[0], -a_j * nxf[1] + roll_j[1], -a_j * nxf[2] + roll_j[2])
+    return force, t_i, t_j, _work_taken(f_n - f_nh, nv, f_t, v_rel, roll_i, wi, roll_j, wj, dt), s
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def check_overlap(i, j, delta, ri, rj, diag):
+    """Flag a pair that overlaps by more than MAX_OVERLAP_FRACTION of its smaller radius."""
+    if delta > MAX_OVERLAP_FRACTION * min(ri, rj):
+        diag[1] = i
+        diag[2] = j
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def touching_loads(i, j, p, nv, delta, wi, wj, phi, vel, radius, inv_mass, mat, hist, hist_normal, table, dt,
+                   out_force, out_ti, out_tj, out_work, diag):
+    """contact_math for listed pair p of particles (i, j), written to its per-pair arrays (the
+    spring and its normal to hist[p] and hist_normal[p])."""
+    check_overlap(i, j, delta, radius[i], radius[j], diag)
+    mi = mat[i]
+    mj = mat[j]
+    mu_s = table[mi, mj, COL_MU_S]
+    cos_phi, sin_phi = cos_sin(phi) if mu_s != 0.0 else (1.0, 0.0)
+    force, t_i, t_j, work, s = contact_math(
+        nv, delta, radius[i], radius[j], (vel[i, 0], vel[i, 1], vel[i, 2]), (vel[j, 0], vel[j, 1], vel[j, 2]),
+        wi, wj, inv_mass[i], inv_mass[j], table[mi, mj, COL_ESTAR], table[mi, mj, COL_GSTAR],
+        table[mi, mj, COL_BETA], mu_s, table[mi, mj, COL_MU_R], (hist[p, 0], hist[p, 1], hist[p, 2]),
+        (hist_normal[p, 0], hist_normal[p, 1], hist_normal[p, 2]), phi, cos_phi, sin_phi, dt)
     for d in range(3):
         hist[p, d] = s[d]
         hist_normal[p, d] = nv[d]
-        out_force[p, d] = f_n * nv[d] + f_t[d]
-    nxf = cross(nv, f_t)
-    roll_i = rolling_torque(table[mi, mj, COL_MU_R], f_nh, a_i, wi)
-    roll_j = rolling_torque(table[mi, mj, COL_MU_R], f_nh, a_j, wj)
-    for d in range(3):
-        out_ti[p, d] = -a_i * nxf[d] + roll_i[d]
-        out_tj[p, d] = -a_j * nxf[d] + roll_j[d]
-    out_work[p] = _work_taken(f_n - f_nh, nv, f_t, v_rel, roll_i, wi, roll_j, wj, dt)
+        out_force[p, d] = force[d]
+        out_ti[p, d] = t_i[d]
+        out_tj[p, d] = t_j[d]
+    out_work[p] = work
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, error_model="numpy", parallel=True)
 def pair_loads(pos, vel, omega, radius, inv_mass, mat, row_start, nbr, hist, hist_normal,
                table, dt, pair_force, pair_torque_i, pair_torque_j, pair_work, touching, diag):
     """Hertz-Mindlin loads of every listed pair (touching_loads), one row per particle.
@@ -125,11 +140,11 @@ def pair_loads(pos, vel, omega, radius, inv_mass, mat, row_start, nbr, hist, his
             wi = (omega[i, 0], omega[i, 1], omega[i, 2])
             wj = (omega[j, 0], omega[j, 1], omega[j, 2])
             phi = 0.5 * ((wi[0] + wj[0]) * nv[0] + (wi[1] + wj[1]) * nv[1] + (wi[2] + wj[2]) * nv[2]) * dt
-            touching_loads(i, j, p, nv, delta, wi, wj, phi, False, 1.0, 0.0, vel, radius, inv_mass, mat, hist,
-                           hist_normal, table, dt, pair_force, pair_torque_i, pair_torque_j, pair_work, diag)
+            touching_loads(i, j, p, nv, delta, wi, wj, phi, vel, radius, inv_mass, mat, hist, hist_normal, table, dt,
+                           pair_force, pair_torque_i, pair_torque_j, pair_work, diag)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def wall_geometry(x, ri, kind, centre, normal, wall_radius, wall_length):
     """Overlap delta of a sphere (centre x, radius ri) with a wall, the unit normal from the sphere
     towards the wall, and R* (MODEL.md sections 3 and 7).
@@ -164,7 +179,7 @@ def wall_geometry(x, ri, kind, centre, normal, wall_radius, wall_length):
     return ri - dist, (d[0] * inv, d[1] * inv, d[2] * inv), ri
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def wall_contact(i, w, pos, vel, omega, radius, inv_mass, mat, wall_kind, wall_pos, wall_normal,
                  wall_radius, wall_length, wall_vel, wall_table, wall_hist, wall_hist_normal, dt, diag):
     """Load of wall w on particle i: (force, torque, force on the wall, its moment about wall_pos,

@@ -19,7 +19,7 @@ N_COLS = 5
 DAMP = 2.0 * math.sqrt(5.0 / 6.0)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def hertz_mindlin(delta, n, v_rel, r_star, m_star, e_star, g_star, beta, mu_s, s, dt):
     """Forces on body j of a touching pair (delta > 0).
 
@@ -50,7 +50,7 @@ def hertz_mindlin(delta, n, v_rel, r_star, m_star, e_star, g_star, beta, mu_s, s
     return f_n, f_nh, f_t, s, s_t
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def rolling_torque(mu_r, f_nh, lever, w):
     """Type A rolling resistance: constant torque opposing the body's own spin (MODEL.md section 3)."""
     if mu_r == 0.0:

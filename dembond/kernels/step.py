@@ -29,7 +29,7 @@ def make_blocks(n):
     return np.linspace(0, n, nblocks + 1).astype(np.int64)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def place_walls(t, dt, W):
     """Wall positions at time t and their velocities over the half step before t (idempotent:
     a servo wall keeps the position and velocity its controller gave it)."""
@@ -47,7 +47,7 @@ def place_walls(t, dt, W):
             W.vel[w, d] = base_vel + W.amp[w, d] * rate
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def servo_walls(dt, W):
     """Move each servo wall one step along its axis towards its target force.
 
@@ -66,7 +66,7 @@ def servo_walls(dt, W):
             W.p0[w, d] += W.servo_vel[w, d] * dt
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, error_model="numpy", parallel=True)
 def near_walls(x_ref, radius, skin, every_wall, W):
     """W.near[i, w]: whether wall w may touch particle i before the list is rebuilt. A particle
     moves less than half the skin from x_ref before a rebuild, so a fixed wall farther than
@@ -84,7 +84,7 @@ def near_walls(x_ref, radius, skin, every_wall, W):
             near[i, w] = delta > 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _move_walls(step, dt, W):
     servo_walls(dt, W)
     place_walls(step * dt, dt, W)
@@ -94,7 +94,7 @@ def _move_walls(step, dt, W):
 # through a namedtuple's attributes inside a parallel loop body.
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _kick(i, half_dt, vel, omega, force, torque, inv_mass, inv_inertia, spin):
     for d in range(3):
         vel[i, d] += force[i, d] * inv_mass[i] * half_dt
@@ -103,7 +103,7 @@ def _kick(i, half_dt, vel, omega, force, torque, inv_mass, inv_inertia, spin):
             omega[i, d] += torque[i, d] * inv_inertia[i] * half_dt
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _kick_drift(i, dt, pos, vel, omega, force, torque, inv_mass, inv_inertia, radius, driven, drive_vel, x_ref,
                 max_step2, spin):
     """First half kick and drift of particle i; returns (displacement^2 since list build, flag).
@@ -129,7 +129,7 @@ def _kick_drift(i, dt, pos, vel, omega, force, torque, inv_mass, inv_inertia, ra
     return disp2, bad
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, error_model="numpy", parallel=True)
 def kick_drift(dt, half_skin, P, K):
     pos, vel, omega, force, torque, radius = P.pos, P.vel, P.omega, P.force, P.torque, P.radius
     inv_mass, inv_inertia, driven, drive_vel, x_ref = P.inv_mass, P.inv_inertia, P.driven, P.drive_vel, P.x_ref
@@ -146,7 +146,7 @@ def kick_drift(dt, half_skin, P, K):
         blk_max[b] = m
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _gather(i, row_start, rev_start, rev, force, torque_i, torque_j, sign_i, active):
     """Sum of per-pair loads on particle i: rows (i is the first body) get -force and sign_i*torque_i,
     reverse rows (i is the second body) get +force and torque_j; pairs with active[p] False carry
@@ -175,7 +175,7 @@ def _gather(i, row_start, rev_start, rev, force, torque_i, torque_j, sign_i, act
     return fx, fy, fz, tx, ty, tz
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, error_model="numpy", parallel=True)
 def gather_loads(dt, gravity, ledger, P, C, B, W, K):
     """Total undamped load on every particle: external, contacts, bonds, walls and gravity; with
     `ledger`, each particle's share of the work its contacts took out this step."""
@@ -247,7 +247,7 @@ def gather_loads(dt, gravity, ledger, P, C, B, W, K):
             torque[i, 2] = tz
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, error_model="numpy", parallel=True)
 def finish_step(dt, half_skin, damp_t, damp_r, kick, drift_next, P, B, K):
     """Add bond damping and particle damping to the loads, then (kick) the second half kick and
     (drift_next) the next step's first half kick and drift."""
@@ -308,7 +308,7 @@ def finish_step(dt, half_skin, damp_t, damp_r, kick, drift_next, P, B, K):
         blk_max[b] = m
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _sum_blocks(blk, out):
     for w in range(out.shape[0]):
         for d in range(3):
@@ -318,7 +318,7 @@ def _sum_blocks(blk, out):
             out[w, d] = s
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _status(half_skin, K):
     if K.diag[0] != 0 or K.diag[1] != -1:
         return STATUS_UNSTABLE
@@ -330,7 +330,7 @@ def _status(half_skin, K):
     return STATUS_OK
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _loads(dt, step, gravity, damp_t, damp_r, half_skin, kick, drift_next, P, C, B, W, K):
     """Loads at the current positions (half-step velocities), damping, and the kicks."""
     pair_loads(P.pos, P.vel, P.omega, P.radius, P.inv_mass, P.mat, C.row_start, C.nbr, C.hist, C.hist_normal,
@@ -351,7 +351,7 @@ def _loads(dt, step, gravity, damp_t, damp_r, half_skin, kick, drift_next, P, C,
     finish_step(dt, half_skin, damp_t, damp_r, kick, drift_next, P, B, K)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def advance(nsteps, mid_step, step, dt, half_skin, gravity, damp_t, damp_r, P, C, B, W, K):
     """Run up to nsteps whole steps. step[0] is the step counter (time = step * dt).
 

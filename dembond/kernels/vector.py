@@ -5,17 +5,17 @@ import math
 from numba import njit
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def dot(a, b):
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def cross(a, b):
     return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def carry_tangential(s, n_old, n, spin_n, dt):
     """Carry a stored tangential vector with the pair (MODEL.md section 5).
 
@@ -30,7 +30,7 @@ def carry_tangential(s, n_old, n, spin_n, dt):
     return carry_by(s, c, cross(n_old, n), 1.0 / (1.0 + c), n, phi, cos_phi, sin_phi)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def cos_sin(phi):
     """(cos phi, sin phi); below 1e-3 rad by their Taylor series to phi^5, whose first omitted
     terms (phi^6/720, phi^7/5040 < 1.4e-21) lie below the last bit: spring carry angles are
@@ -41,7 +41,7 @@ def cos_sin(phi):
     return math.cos(phi), math.sin(phi)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def carry_by(s, c, k, inv_1pc, n, phi, cos_phi, sin_phi):
     """carry_tangential with the tilt from n_old to n (c = n_old . n, k = n_old x n, inv_1pc =
     1 / (1 + c)) and the spin angle's cosine and sine computed by the caller: once per pair for
