@@ -10,7 +10,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .contacts import check_overlap, contact_math, no_contact
+from .contacts import check_overlap, contact_math
 from .hertz import COL_BETA, COL_ESTAR, COL_GSTAR, COL_MU_R, COL_MU_S
 from .vector import carry_by, cos_sin, cross, dot
 
@@ -31,6 +31,7 @@ BLOCK = 64
 X_DX, X_VI, X_VJ, X_WI, X_WJ, X_NORMAL, X_FS, X_MB, X_HIST, X_HIST_NORMAL = 0, 3, 6, 9, 12, 15, 18, 21, 24, 27
 X_RI, X_RJ, X_INV_MI, X_INV_MJ, X_FN, X_MN, X_ESTAR, X_GSTAR, X_BETA, X_MU_S, X_MU_R = range(30, 41)
 X_RB, X_KN, X_KT, X_INTACT = range(41, 45)
+N_INPUT_ROWS = 45
 # rows computed in the block: the geometry first, then the carry angle's cosines and sines, then the results
 Y_NV, Y_DIST, Y_DELTA, Y_PHI, Y_COS, Y_SIN, Y_COS2, Y_SIN2 = 45, 48, 49, 50, 51, 52, 53, 54
 Y_CF, Y_CTI, Y_CTJ, Y_HIST, Y_BF, Y_BTI, Y_BTJ, Y_FS, Y_MB, Y_VREL, Y_WREL = range(55, 88, 3)
@@ -231,10 +232,13 @@ def bond_loads(dt, step, update, contacts, breakage, P, B, bond_state, table, di
     for blk in prange((nb + BLOCK - 1) // BLOCK):
         lo = blk * BLOCK
         width = min(nb, lo + BLOCK) - lo
-        S = np.zeros((N_ROWS, BLOCK))  # columns past `width` stay zero: computed, never used
+        S = np.empty((N_ROWS, BLOCK))
         for k in range(width):
             _gather_bond(lo + k, k, S, pos, vel, omega, radius, inv_mass, mat, bond_i, bond_j, bond_state, fn, fs,
                          mn, mb, normal, bond_radius, kn, kt, hist, hist_normal, table, update)
+        for k in range(width, BLOCK):  # the last block's spare columns: computed, never used
+            for row in range(N_INPUT_ROWS):
+                S[row, k] = 0.0
         for k in range(BLOCK):
             _pair_geometry(k, S, dt)
         for k in range(width):
@@ -245,48 +249,45 @@ def bond_loads(dt, step, update, contacts, breakage, P, B, bond_state, table, di
             b = lo + k
             i = bond_i[b]
             delta = S[Y_DELTA, k]
-            if contacts and delta > 0.0:
+            touching = contacts and delta > 0.0
+            if touching:
                 check_overlap(i, bond_j[b], delta, radius[i], radius[bond_j[b]], diag)
-                for d in range(3):
-                    hist[b, d] = S[Y_HIST + d, k]
+            for d in range(3):
+                hist[b, d] = S[Y_HIST + d, k] if touching else 0.0
+                if touching:
                     hist_normal[b, d] = S[Y_NV + d, k]
-                    force[b, d] = S[Y_CF + d, k]
-                    torque_i[b, d] = S[Y_CTI + d, k]
-                    torque_j[b, d] = S[Y_CTJ + d, k]
-                contact_work[b] = S[Y_CWORK, k]
-            else:
-                no_contact(b, hist, force, torque_i, torque_j, contact_work)
-            if S[X_INTACT, k] == 0.0:
-                continue
-            nv = _col3(S, Y_NV, k)
-            a_i = S[Y_AI, k]
-            if S[Y_DIST, k] > reach[b]:  # contact radii no longer overlap (MODEL.md section 4: loss)
-                _retire(b, BOND_LOST, step, 0.0, 0.0, pos, i, a_i, nv, bond_state, event_step, event_sigma,
-                        event_tau, event_pos)
-                continue
-            fn[b] = S[Y_FN, k]
-            mn[b] = S[Y_MN, k]
-            for d in range(3):
-                fs[b, d] = S[Y_FS + d, k]
-                mb[b, d] = S[Y_MB + d, k]
-                normal[b, d] = nv[d]
-                rel_vel[b, d] = S[Y_VREL + d, k]
-                rel_spin[b, d] = S[Y_WREL + d, k]
-            if breakage:
-                sigma = S[Y_SIGMA, k]
-                tau = S[Y_TAU, k]
-                if sigma >= sigma_max[b]:
-                    _retire(b, BOND_TENSILE, step, sigma, tau, pos, i, a_i, nv, bond_state, event_step,
-                            event_sigma, event_tau, event_pos)
-                    continue
-                if tau >= tau_max[b]:
-                    _retire(b, BOND_SHEAR, step, sigma, tau, pos, i, a_i, nv, bond_state, event_step,
-                            event_sigma, event_tau, event_pos)
-                    continue
-            for d in range(3):
-                force[b, d] += S[Y_BF + d, k]
-                torque_i[b, d] += S[Y_BTI + d, k]
-                torque_j[b, d] += S[Y_BTJ + d, k]
+            contact_work[b] = S[Y_CWORK, k] if touching else 0.0
+            bonded = S[X_INTACT, k] != 0.0
+            if bonded:
+                nv = _col3(S, Y_NV, k)
+                a_i = S[Y_AI, k]
+                if S[Y_DIST, k] > reach[b]:  # contact radii no longer overlap (MODEL.md section 4: loss)
+                    _retire(b, BOND_LOST, step, 0.0, 0.0, pos, i, a_i, nv, bond_state, event_step, event_sigma,
+                            event_tau, event_pos)
+                    bonded = False
+                else:
+                    fn[b] = S[Y_FN, k]
+                    mn[b] = S[Y_MN, k]
+                    for d in range(3):
+                        fs[b, d] = S[Y_FS + d, k]
+                        mb[b, d] = S[Y_MB + d, k]
+                        normal[b, d] = nv[d]
+                        rel_vel[b, d] = S[Y_VREL + d, k]
+                        rel_spin[b, d] = S[Y_WREL + d, k]
+                    sigma = S[Y_SIGMA, k]
+                    tau = S[Y_TAU, k]
+                    if breakage and sigma >= sigma_max[b]:
+                        _retire(b, BOND_TENSILE, step, sigma, tau, pos, i, a_i, nv, bond_state, event_step,
+                                event_sigma, event_tau, event_pos)
+                        bonded = False
+                    elif breakage and tau >= tau_max[b]:
+                        _retire(b, BOND_SHEAR, step, sigma, tau, pos, i, a_i, nv, bond_state, event_step,
+                                event_sigma, event_tau, event_pos)
+                        bonded = False
+            for d in range(3):  # the contact's loads, then the bond's
+                force[b, d] = (S[Y_CF + d, k] if touching else 0.0) + (S[Y_BF + d, k] if bonded else 0.0)
+                torque_i[b, d] = (S[Y_CTI + d, k] if touching else 0.0) + (S[Y_BTI + d, k] if bonded else 0.0)
+                torque_j[b, d] = (S[Y_CTJ + d, k] if touching else 0.0) + (S[Y_BTJ + d, k] if bonded else 0.0)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
