@@ -10,7 +10,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .contacts import check_overlap, contact_math
+from .contacts import BLOCK, STRIDE, check_overlap, col3, contact_math, set3
 from .hertz import COL_BETA, COL_ESTAR, COL_GSTAR, COL_MU_R, COL_MU_S
 from .vector import carry_by, cos_sin, cross, dot
 
@@ -20,13 +20,12 @@ BOND_SHEAR = 2
 BOND_LOST = 3
 
 
-# Bonds are processed in blocks of BLOCK: gather each bond's inputs into a column of one scratch
+# Bonds are processed in blocks of BLOCK, like the touching pairs (contacts.py): gather each bond's inputs into a column of one scratch
 # array, compute every bond of the block in loops that touch nothing but that array (LLVM
 # vectorises them: it would not with the particles' rows gathered by index, with two arrays that
 # might alias, or with calls to cos and sin inside), then write the results back bond by bond.
 # The same arithmetic runs for every bond; which results are kept (bonded or broken, touching or
 # apart, lost or broken this step) is decided on the way back.
-BLOCK = 64
 # input rows
 X_DX, X_VI, X_VJ, X_WI, X_WJ, X_NORMAL, X_FS, X_MB, X_HIST, X_HIST_NORMAL = 0, 3, 6, 9, 12, 15, 18, 21, 24, 27
 X_RI, X_RJ, X_INV_MI, X_INV_MJ, X_FN, X_MN, X_ESTAR, X_GSTAR, X_BETA, X_MU_S, X_MU_R = range(30, 41)
@@ -37,18 +36,6 @@ Y_NV, Y_DIST, Y_DELTA, Y_PHI, Y_COS, Y_SIN, Y_COS2, Y_SIN2 = 45, 48, 49, 50, 51,
 Y_CF, Y_CTI, Y_CTJ, Y_HIST, Y_BF, Y_BTI, Y_BTJ, Y_FS, Y_MB, Y_VREL, Y_WREL = range(55, 88, 3)
 Y_CWORK, Y_AI, Y_FN, Y_MN, Y_SIGMA, Y_TAU = range(88, 94)
 N_ROWS = 94
-
-
-@njit(cache=True, error_model="numpy", inline="always")
-def _col3(X, row, k):
-    return (X[row, k], X[row + 1, k], X[row + 2, k])
-
-
-@njit(cache=True, error_model="numpy", inline="always")
-def _set3(Y, row, k, v):
-    Y[row, k] = v[0]
-    Y[row + 1, k] = v[1]
-    Y[row + 2, k] = v[2]
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -107,10 +94,10 @@ def bond_math(nv, n_old, vi, vj, wi, wj, a_i, a_j, fn, fs, mn, mb, rb, kn, kt, p
 @njit(cache=True, error_model="numpy", inline="always")
 def _gather_bond(b, k, X, pos, vel, omega, radius, inv_mass, mat, bond_i, bond_j, state, fn, fs, mn, mb,
                  normal, bond_radius, kn, kt, hist, hist_normal, table, update):
-    i = bond_i[b]
-    j = bond_j[b]
-    mi = mat[i]
-    mj = mat[j]
+    i = np.uint64(bond_i[b])
+    j = np.uint64(bond_j[b])
+    mi = np.uint64(mat[i])
+    mj = np.uint64(mat[j])
     for d in range(3):
         X[X_DX + d, k] = pos[j, d] - pos[i, d]
         X[X_VI + d, k] = vel[i, d]
@@ -143,14 +130,14 @@ def _gather_bond(b, k, X, pos, vel, omega, radius, inv_mass, mat, bond_i, bond_j
 def _pair_geometry(k, S, dt):
     """Column k of a block: distance, unit normal, overlap and the carry angle phi, half the
     step's mean spin about n (the bond carries its loads by it twice, the contact once by 2 phi)."""
-    dx = _col3(S, X_DX, k)
+    dx = col3(S, X_DX, k)
     dist = math.sqrt(dot(dx, dx))
     inv_d = 1.0 / dist
     nv = (dx[0] * inv_d, dx[1] * inv_d, dx[2] * inv_d)
-    _set3(S, Y_NV, k, nv)
+    set3(S, Y_NV, k, nv)
     S[Y_DIST, k] = dist
     S[Y_DELTA, k] = S[X_RI, k] + S[X_RJ, k] - dist
-    S[Y_PHI, k] = 0.25 * (dot(_col3(S, X_WI, k), nv) + dot(_col3(S, X_WJ, k), nv)) * dt
+    S[Y_PHI, k] = 0.25 * (dot(col3(S, X_WI, k), nv) + dot(col3(S, X_WJ, k), nv)) * dt
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -170,38 +157,38 @@ def _carry_trig(k, S):
 @njit(cache=True, error_model="numpy", inline="always")
 def _bonded_pair_math(k, S, dt):
     """Column k of a block: the pair's Hertz-Mindlin contact and its bond's step."""
-    nv = _col3(S, Y_NV, k)
+    nv = col3(S, Y_NV, k)
     ri = S[X_RI, k]
     rj = S[X_RJ, k]
     delta = S[Y_DELTA, k]
     phi = S[Y_PHI, k]
-    vi = _col3(S, X_VI, k)
-    vj = _col3(S, X_VJ, k)
-    wi = _col3(S, X_WI, k)
-    wj = _col3(S, X_WJ, k)
+    vi = col3(S, X_VI, k)
+    vj = col3(S, X_VJ, k)
+    wi = col3(S, X_WI, k)
+    wj = col3(S, X_WJ, k)
     force, t_i, t_j, work, spring = contact_math(
         nv, delta, ri, rj, vi, vj, wi, wj, S[X_INV_MI, k], S[X_INV_MJ, k], S[X_ESTAR, k], S[X_GSTAR, k],
-        S[X_BETA, k], S[X_MU_S, k], S[X_MU_R, k], _col3(S, X_HIST, k), _col3(S, X_HIST_NORMAL, k), 2.0 * phi,
+        S[X_BETA, k], S[X_MU_S, k], S[X_MU_R, k], col3(S, X_HIST, k), col3(S, X_HIST_NORMAL, k), 2.0 * phi,
         S[Y_COS2, k], S[Y_SIN2, k], dt)
     a_i = ri - 0.5 * delta
     a_j = rj - 0.5 * delta
     f_n, m_n, s, m, v_rel, w_rel, sigma, tau = bond_math(
-        nv, _col3(S, X_NORMAL, k), vi, vj, wi, wj, a_i, a_j, S[X_FN, k], _col3(S, X_FS, k), S[X_MN, k],
-        _col3(S, X_MB, k), S[X_RB, k], S[X_KN, k], S[X_KT, k], phi, S[Y_COS, k], S[Y_SIN, k], dt)
+        nv, col3(S, X_NORMAL, k), vi, vj, wi, wj, a_i, a_j, S[X_FN, k], col3(S, X_FS, k), S[X_MN, k],
+        col3(S, X_MB, k), S[X_RB, k], S[X_KN, k], S[X_KT, k], phi, S[Y_COS, k], S[Y_SIN, k], dt)
     nxs = cross(nv, s)
     couple = (m_n * nv[0] + m[0], m_n * nv[1] + m[1], m_n * nv[2] + m[2])
-    _set3(S, Y_CF, k, force)
-    _set3(S, Y_CTI, k, t_i)
-    _set3(S, Y_CTJ, k, t_j)
-    _set3(S, Y_HIST, k, spring)
-    _set3(S, Y_BF, k, (f_n * nv[0] + s[0], f_n * nv[1] + s[1], f_n * nv[2] + s[2]))
+    set3(S, Y_CF, k, force)
+    set3(S, Y_CTI, k, t_i)
+    set3(S, Y_CTJ, k, t_j)
+    set3(S, Y_HIST, k, spring)
+    set3(S, Y_BF, k, (f_n * nv[0] + s[0], f_n * nv[1] + s[1], f_n * nv[2] + s[2]))
     # r_i x (-F) with r_i = a_i n, r_j x F with r_j = -a_j n
-    _set3(S, Y_BTI, k, (-couple[0] - a_i * nxs[0], -couple[1] - a_i * nxs[1], -couple[2] - a_i * nxs[2]))
-    _set3(S, Y_BTJ, k, (couple[0] - a_j * nxs[0], couple[1] - a_j * nxs[1], couple[2] - a_j * nxs[2]))
-    _set3(S, Y_FS, k, s)
-    _set3(S, Y_MB, k, m)
-    _set3(S, Y_VREL, k, v_rel)
-    _set3(S, Y_WREL, k, w_rel)
+    set3(S, Y_BTI, k, (-couple[0] - a_i * nxs[0], -couple[1] - a_i * nxs[1], -couple[2] - a_i * nxs[2]))
+    set3(S, Y_BTJ, k, (couple[0] - a_j * nxs[0], couple[1] - a_j * nxs[1], couple[2] - a_j * nxs[2]))
+    set3(S, Y_FS, k, s)
+    set3(S, Y_MB, k, m)
+    set3(S, Y_VREL, k, v_rel)
+    set3(S, Y_WREL, k, w_rel)
     S[Y_CWORK, k] = work
     S[Y_AI, k] = a_i
     S[Y_FN, k] = f_n
@@ -232,10 +219,10 @@ def bond_loads(dt, step, update, contacts, breakage, P, B, bond_state, table, di
     for blk in prange((nb + BLOCK - 1) // BLOCK):
         lo = blk * BLOCK
         width = min(nb, lo + BLOCK) - lo
-        S = np.empty((N_ROWS, BLOCK))
-        for k in range(width):
-            _gather_bond(lo + k, k, S, pos, vel, omega, radius, inv_mass, mat, bond_i, bond_j, bond_state, fn, fs,
-                         mn, mb, normal, bond_radius, kn, kt, hist, hist_normal, table, update)
+        S = np.empty((N_ROWS, STRIDE))  # STRIDE: see contacts.py
+        for k in range(width):  # unsigned indices: numba tests signed ones for wrap-around (contacts.py)
+            _gather_bond(np.uint64(lo + k), k, S, pos, vel, omega, radius, inv_mass, mat, bond_i, bond_j, bond_state,
+                         fn, fs, mn, mb, normal, bond_radius, kn, kt, hist, hist_normal, table, update)
         for k in range(width, BLOCK):  # the last block's spare columns: computed, never used
             for row in range(N_INPUT_ROWS):
                 S[row, k] = 0.0
@@ -246,8 +233,8 @@ def bond_loads(dt, step, update, contacts, breakage, P, B, bond_state, table, di
         for k in range(BLOCK):
             _bonded_pair_math(k, S, dt)
         for k in range(width):
-            b = lo + k
-            i = bond_i[b]
+            b = np.uint64(lo + k)
+            i = np.uint64(bond_i[b])
             delta = S[Y_DELTA, k]
             touching = contacts and delta > 0.0
             if touching:
@@ -259,7 +246,7 @@ def bond_loads(dt, step, update, contacts, breakage, P, B, bond_state, table, di
             contact_work[b] = S[Y_CWORK, k] if touching else 0.0
             bonded = S[X_INTACT, k] != 0.0
             if bonded:
-                nv = _col3(S, Y_NV, k)
+                nv = col3(S, Y_NV, k)
                 a_i = S[Y_AI, k]
                 if S[Y_DIST, k] > reach[b]:  # contact radii no longer overlap (MODEL.md section 4: loss)
                     _retire(b, BOND_LOST, step, 0.0, 0.0, pos, i, a_i, nv, bond_state, event_step, event_sigma,

@@ -7,6 +7,7 @@ total is deterministic whatever the thread count.
 
 import math
 
+import numpy as np
 from numba import njit, prange
 
 from .hertz import COL_BETA, COL_ESTAR, COL_GSTAR, COL_MU_R, COL_MU_S, hertz_mindlin, rolling_torque
@@ -95,7 +96,8 @@ def check_overlap(i, j, delta, ri, rj, diag):
 def touching_loads(i, j, p, nv, delta, wi, wj, phi, vel, radius, inv_mass, mat, hist, hist_normal, table, dt,
                    out_force, out_ti, out_tj, out_work, diag):
     """contact_math for listed pair p of particles (i, j), written to its per-pair arrays (the
-    spring and its normal to hist[p] and hist_normal[p])."""
+    spring and its normal to hist[p] and hist_normal[p]): what pair_loads does for each touching
+    pair, one pair at a time (tests/unit/test_pair_block.py holds the two to the same bits)."""
     check_overlap(i, j, delta, radius[i], radius[j], diag)
     mi = mat[i]
     mj = mat[j]
@@ -115,33 +117,166 @@ def touching_loads(i, j, p, nv, delta, wi, wj, phi, vel, radius, inv_mass, mat, 
     out_work[p] = work
 
 
+# Touching pairs are processed in blocks of BLOCK, as the bonds are (kernels/bonds.py): each
+# touching pair's inputs are gathered into a column of one scratch array, the block is computed in
+# loops that touch nothing but that array (LLVM vectorises them: it would not with the particles'
+# rows gathered by index, with two arrays that might alias, or with calls to cos and sin inside),
+# then the results are written back pair by pair. Only touching pairs enter a block (about half of
+# the listed pairs in a dense packing), so no lane but a partial block's spare ones computes a
+# contact that is thrown away.
+BLOCK = 64
+# Scratch rows are STRIDE doubles long, the last 8 unused: 512 bytes apart, the entries of one
+# column (the gather and the write-back go column by column) would all fall in 8 of the 64 sets of
+# a 32 KB 8-way L1 and evict each other (measured: 5-10% of the pass).
+STRIDE = BLOCK + 8
+# A thread takes ROWS particles' rows of the list at a time, filling blocks from them in pair
+# order: one scratch array per ROWS rows, and the last block of each is the only partial one.
+ROWS = 256
+# input rows
+X_DX, X_VI, X_VJ, X_WI, X_WJ, X_HIST, X_HIST_NORMAL = 0, 3, 6, 9, 12, 15, 18
+X_RI, X_RJ, X_INV_MI, X_INV_MJ, X_ESTAR, X_GSTAR, X_BETA, X_MU_S, X_MU_R = range(21, 30)
+N_INPUT_ROWS = 30
+# rows computed in the block: the geometry, the carry angle's cosine and sine, then the results
+Y_NV, Y_DELTA, Y_PHI, Y_COS, Y_SIN = 30, 33, 34, 35, 36
+Y_FORCE, Y_TI, Y_TJ, Y_HIST = range(37, 49, 3)
+Y_WORK = 49
+N_ROWS = 50
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def col3(S, row, k):
+    """Rows row..row+2 of column k of a block's scratch array."""
+    return (S[row, k], S[row + 1, k], S[row + 2, k])
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def set3(S, row, k, v):
+    S[row, k] = v[0]
+    S[row + 1, k] = v[1]
+    S[row + 2, k] = v[2]
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _gather_pair(i, j, p, k, S, dx, vel, omega, radius, inv_mass, mat, hist, hist_normal, table):
+    """Column k of a block: the inputs of listed pair p of particles (i, j), dx = x_j - x_i; the
+    indices are np.uint64 (see pair_loads)."""
+    mi = np.uint64(mat[i])
+    mj = np.uint64(mat[j])
+    for d in range(3):
+        S[X_DX + d, k] = dx[d]
+        S[X_VI + d, k] = vel[i, d]
+        S[X_VJ + d, k] = vel[j, d]
+        S[X_WI + d, k] = omega[i, d]
+        S[X_WJ + d, k] = omega[j, d]
+        S[X_HIST + d, k] = hist[p, d]
+        S[X_HIST_NORMAL + d, k] = hist_normal[p, d]
+    S[X_RI, k] = radius[i]
+    S[X_RJ, k] = radius[j]
+    S[X_INV_MI, k] = inv_mass[i]
+    S[X_INV_MJ, k] = inv_mass[j]
+    S[X_ESTAR, k] = table[mi, mj, COL_ESTAR]
+    S[X_GSTAR, k] = table[mi, mj, COL_GSTAR]
+    S[X_BETA, k] = table[mi, mj, COL_BETA]
+    S[X_MU_S, k] = table[mi, mj, COL_MU_S]
+    S[X_MU_R, k] = table[mi, mj, COL_MU_R]
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _contact_geometry(k, S, dt):
+    """Column k of a block: overlap, unit normal and the carry angle phi = (w_i + w_j)/2 . n dt
+    (the distance and overlap as pair_loads found them touching: the same operations, the same bits)."""
+    dx = col3(S, X_DX, k)
+    dist = math.sqrt(dx[0] * dx[0] + dx[1] * dx[1] + dx[2] * dx[2])
+    inv_d = 1.0 / dist
+    nv = (dx[0] * inv_d, dx[1] * inv_d, dx[2] * inv_d)
+    set3(S, Y_NV, k, nv)
+    S[Y_DELTA, k] = S[X_RI, k] + S[X_RJ, k] - dist
+    wi = col3(S, X_WI, k)
+    wj = col3(S, X_WJ, k)
+    S[Y_PHI, k] = 0.5 * ((wi[0] + wj[0]) * nv[0] + (wi[1] + wj[1]) * nv[1] + (wi[2] + wj[2]) * nv[2]) * dt
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _contact_trig(k, S):
+    """Column k of a block: cosine and sine of the carry angle, wanted with friction only."""
+    S[Y_COS, k], S[Y_SIN, k] = cos_sin(S[Y_PHI, k]) if S[X_MU_S, k] != 0.0 else (1.0, 0.0)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _block_contact(k, S, dt):
+    """Column k of a block: contact_math of the touching pair."""
+    force, t_i, t_j, work, s = contact_math(
+        col3(S, Y_NV, k), S[Y_DELTA, k], S[X_RI, k], S[X_RJ, k], col3(S, X_VI, k), col3(S, X_VJ, k),
+        col3(S, X_WI, k), col3(S, X_WJ, k), S[X_INV_MI, k], S[X_INV_MJ, k], S[X_ESTAR, k], S[X_GSTAR, k],
+        S[X_BETA, k], S[X_MU_S, k], S[X_MU_R, k], col3(S, X_HIST, k), col3(S, X_HIST_NORMAL, k), S[Y_PHI, k],
+        S[Y_COS, k], S[Y_SIN, k], dt)
+    set3(S, Y_FORCE, k, force)
+    set3(S, Y_TI, k, t_i)
+    set3(S, Y_TJ, k, t_j)
+    set3(S, Y_HIST, k, s)
+    S[Y_WORK, k] = work
+
+
 @njit(cache=True, error_model="numpy", parallel=True)
 def pair_loads(pos, vel, omega, radius, inv_mass, mat, row_start, nbr, hist, hist_normal,
                table, dt, pair_force, pair_torque_i, pair_torque_j, pair_work, touching, diag):
-    """Hertz-Mindlin loads of every listed pair (touching_loads), one row per particle.
+    """Hertz-Mindlin loads of every listed pair, as touching_loads and no_contact give them pair by
+    pair (the same arithmetic in the same order: the same bits).
 
     touching[p] says whether pair p touches; a pair that stays apart writes nothing (its loads
-    and spring are already zero), and the gather skips it."""
+    and spring are already zero), and gather_loads skips it."""
     n = pos.shape[0]
-    for i in prange(n):
-        for p in range(row_start[i], row_start[i + 1]):
-            j = nbr[p]
-            dx = (pos[j, 0] - pos[i, 0], pos[j, 1] - pos[i, 1], pos[j, 2] - pos[i, 2])
-            dist = math.sqrt(dx[0] * dx[0] + dx[1] * dx[1] + dx[2] * dx[2])
-            delta = radius[i] + radius[j] - dist
-            if delta <= 0.0:
-                if touching[p]:
-                    no_contact(p, hist, pair_force, pair_torque_i, pair_torque_j, pair_work)
-                    touching[p] = False
-                continue
-            touching[p] = True
-            inv_d = 1.0 / dist
-            nv = (dx[0] * inv_d, dx[1] * inv_d, dx[2] * inv_d)
-            wi = (omega[i, 0], omega[i, 1], omega[i, 2])
-            wj = (omega[j, 0], omega[j, 1], omega[j, 2])
-            phi = 0.5 * ((wi[0] + wj[0]) * nv[0] + (wi[1] + wj[1]) * nv[1] + (wi[2] + wj[2]) * nv[2]) * dt
-            touching_loads(i, j, p, nv, delta, wi, wj, phi, vel, radius, inv_mass, mat, hist, hist_normal, table, dt,
-                           pair_force, pair_torque_i, pair_torque_j, pair_work, diag)
+    for c in prange((n + ROWS - 1) // ROWS):
+        S = np.empty((N_ROWS, STRIDE))
+        col_i = np.empty(BLOCK, np.uint64)  # particle i and pair p of each column
+        col_p = np.empty(BLOCK, np.uint64)
+        i = c * ROWS
+        p = row_start[i]
+        end = row_start[min(n, i + ROWS)]
+        while p < end:
+            # the next block: the touching pairs among the next listed ones, in pair order
+            width = 0
+            while p < end and width < BLOCK:
+                while row_start[i + 1] <= p:  # the row of pair p
+                    i += 1
+                # The gather and the write-back are little but loads and stores by index, and numba
+                # tests every signed index for a negative one (Python's wrap-around): they index with
+                # np.uint64 copies of the particle, pair and column indices, which it does not test.
+                ui = np.uint64(i)
+                up = np.uint64(p)
+                j = np.uint64(nbr[up])
+                dx = (pos[j, 0] - pos[ui, 0], pos[j, 1] - pos[ui, 1], pos[j, 2] - pos[ui, 2])
+                dist = math.sqrt(dx[0] * dx[0] + dx[1] * dx[1] + dx[2] * dx[2])
+                if radius[ui] + radius[j] - dist > 0.0:
+                    k = np.uint64(width)
+                    _gather_pair(ui, j, up, k, S, dx, vel, omega, radius, inv_mass, mat, hist, hist_normal, table)
+                    col_i[k] = ui
+                    col_p[k] = up
+                    width += 1
+                elif touching[up]:
+                    no_contact(up, hist, pair_force, pair_torque_i, pair_torque_j, pair_work)
+                    touching[up] = False
+                p += 1
+            for k in range(width, BLOCK):  # the chunk's last block's spare columns: computed, never used
+                for row in range(N_INPUT_ROWS):
+                    S[row, k] = 0.0
+            for k in range(BLOCK):
+                _contact_geometry(k, S, dt)
+            for k in range(width):
+                _contact_trig(k, S)
+            for k in range(BLOCK):
+                _block_contact(k, S, dt)
+            for k in range(width):
+                q = col_p[k]
+                touching[q] = True
+                check_overlap(col_i[k], nbr[q], S[Y_DELTA, k], S[X_RI, k], S[X_RJ, k], diag)
+                for d in range(3):
+                    hist[q, d] = S[Y_HIST + d, k]
+                    hist_normal[q, d] = S[Y_NV + d, k]
+                    pair_force[q, d] = S[Y_FORCE + d, k]
+                    pair_torque_i[q, d] = S[Y_TI + d, k]
+                    pair_torque_j[q, d] = S[Y_TJ + d, k]
+                pair_work[q] = S[Y_WORK, k]
 
 
 @njit(cache=True, error_model="numpy", inline="always")
