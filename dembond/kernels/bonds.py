@@ -10,8 +10,9 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .contacts import BLOCK, STRIDE, check_overlap, col3, contact_math, set3
-from .hertz import COL_BETA, COL_ESTAR, COL_GSTAR, COL_MU_R, COL_MU_S
+from .contacts import (BLOCK, N_INPUT_ROWS, STRIDE, X_BETA, X_DX, X_ESTAR, X_GSTAR, X_HIST, X_HIST_NORMAL, X_INV_MI,
+                       X_INV_MJ, X_MU_R, X_MU_S, X_RI, X_RJ, X_VI, X_VJ, X_WI, X_WJ, check_overlap, col3,
+                       contact_math, gather_contact, set3)
 from .vector import carry_by, cos_sin, cross, dot
 
 BOND_INTACT = 0
@@ -20,22 +21,22 @@ BOND_SHEAR = 2
 BOND_LOST = 3
 
 
-# Bonds are processed in blocks of BLOCK, like the touching pairs (contacts.py): gather each bond's inputs into a column of one scratch
-# array, compute every bond of the block in loops that touch nothing but that array (LLVM
-# vectorises them: it would not with the particles' rows gathered by index, with two arrays that
-# might alias, or with calls to cos and sin inside), then write the results back bond by bond.
-# The same arithmetic runs for every bond; which results are kept (bonded or broken, touching or
-# apart, lost or broken this step) is decided on the way back.
-# input rows
-X_DX, X_VI, X_VJ, X_WI, X_WJ, X_NORMAL, X_FS, X_MB, X_HIST, X_HIST_NORMAL = 0, 3, 6, 9, 12, 15, 18, 21, 24, 27
-X_RI, X_RJ, X_INV_MI, X_INV_MJ, X_FN, X_MN, X_ESTAR, X_GSTAR, X_BETA, X_MU_S, X_MU_R = range(30, 41)
-X_RB, X_KN, X_KT, X_INTACT = range(41, 45)
-N_INPUT_ROWS = 45
+# Bonds are processed in blocks of BLOCK, like the touching pairs (contacts.py): gather each
+# bond's inputs into a column of one scratch array, compute every bond of the block in loops that
+# touch nothing but that array (LLVM vectorises them: it would not with the particles' rows
+# gathered by index, with two arrays that might alias, or with calls to cos and sin inside), then
+# write the results back bond by bond. The same arithmetic runs for every bond; which results are
+# kept (bonded or broken, touching or apart, lost or broken this step) is decided on the way back.
+# input rows: the contact's (contacts.py, rows 0 to N_INPUT_ROWS - 1), then the bond's
+X_NORMAL, X_FS, X_MB = N_INPUT_ROWS, N_INPUT_ROWS + 3, N_INPUT_ROWS + 6
+X_FN, X_MN, X_RB, X_KN, X_KT, X_INTACT = range(N_INPUT_ROWS + 9, N_INPUT_ROWS + 15)
+N_BOND_INPUT_ROWS = N_INPUT_ROWS + 15
 # rows computed in the block: the geometry first, then the carry angle's cosines and sines, then the results
 Y_NV, Y_DIST, Y_DELTA, Y_PHI, Y_COS, Y_SIN, Y_COS2, Y_SIN2 = 45, 48, 49, 50, 51, 52, 53, 54
 Y_CF, Y_CTI, Y_CTJ, Y_HIST, Y_BF, Y_BTI, Y_BTJ, Y_FS, Y_MB, Y_VREL, Y_WREL = range(55, 88, 3)
 Y_CWORK, Y_AI, Y_FN, Y_MN, Y_SIGMA, Y_TAU = range(88, 94)
 N_ROWS = 94
+assert N_BOND_INPUT_ROWS == Y_NV
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -96,30 +97,14 @@ def _gather_bond(b, k, X, pos, vel, omega, radius, inv_mass, mat, bond_i, bond_j
                  normal, bond_radius, kn, kt, hist, hist_normal, table, update):
     i = np.uint64(bond_i[b])
     j = np.uint64(bond_j[b])
-    mi = np.uint64(mat[i])
-    mj = np.uint64(mat[j])
+    gather_contact(i, j, b, k, X, (pos[j, 0] - pos[i, 0], pos[j, 1] - pos[i, 1], pos[j, 2] - pos[i, 2]), vel, omega,
+                   radius, inv_mass, mat, hist, hist_normal, table)
     for d in range(3):
-        X[X_DX + d, k] = pos[j, d] - pos[i, d]
-        X[X_VI + d, k] = vel[i, d]
-        X[X_VJ + d, k] = vel[j, d]
-        X[X_WI + d, k] = omega[i, d]
-        X[X_WJ + d, k] = omega[j, d]
         X[X_NORMAL + d, k] = normal[b, d]
         X[X_FS + d, k] = fs[b, d]
         X[X_MB + d, k] = mb[b, d]
-        X[X_HIST + d, k] = hist[b, d]
-        X[X_HIST_NORMAL + d, k] = hist_normal[b, d]
-    X[X_RI, k] = radius[i]
-    X[X_RJ, k] = radius[j]
-    X[X_INV_MI, k] = inv_mass[i]
-    X[X_INV_MJ, k] = inv_mass[j]
     X[X_FN, k] = fn[b]
     X[X_MN, k] = mn[b]
-    X[X_ESTAR, k] = table[mi, mj, COL_ESTAR]
-    X[X_GSTAR, k] = table[mi, mj, COL_GSTAR]
-    X[X_BETA, k] = table[mi, mj, COL_BETA]
-    X[X_MU_S, k] = table[mi, mj, COL_MU_S]
-    X[X_MU_R, k] = table[mi, mj, COL_MU_R]
     X[X_RB, k] = bond_radius[b]
     X[X_KN, k] = kn[b]
     X[X_KT, k] = kt[b]
@@ -224,7 +209,7 @@ def bond_loads(dt, step, update, contacts, breakage, P, B, bond_state, table, di
             _gather_bond(np.uint64(lo + k), k, S, pos, vel, omega, radius, inv_mass, mat, bond_i, bond_j, bond_state,
                          fn, fs, mn, mb, normal, bond_radius, kn, kt, hist, hist_normal, table, update)
         for k in range(width, BLOCK):  # the last block's spare columns: computed, never used
-            for row in range(N_INPUT_ROWS):
+            for row in range(N_BOND_INPUT_ROWS):
                 S[row, k] = 0.0
         for k in range(BLOCK):
             _pair_geometry(k, S, dt)

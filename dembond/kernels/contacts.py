@@ -132,7 +132,7 @@ STRIDE = BLOCK + 8
 # A thread takes ROWS particles' rows of the list at a time, filling blocks from them in pair
 # order: one scratch array per ROWS rows, and the last block of each is the only partial one.
 ROWS = 256
-# input rows
+# input rows (the first N_INPUT_ROWS of a bond block too: kernels/bonds.py)
 X_DX, X_VI, X_VJ, X_WI, X_WJ, X_HIST, X_HIST_NORMAL = 0, 3, 6, 9, 12, 15, 18
 X_RI, X_RJ, X_INV_MI, X_INV_MJ, X_ESTAR, X_GSTAR, X_BETA, X_MU_S, X_MU_R = range(21, 30)
 N_INPUT_ROWS = 30
@@ -157,9 +157,9 @@ def set3(S, row, k, v):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _gather_pair(i, j, p, k, S, dx, vel, omega, radius, inv_mass, mat, hist, hist_normal, table):
-    """Column k of a block: the inputs of listed pair p of particles (i, j), dx = x_j - x_i; the
-    indices are np.uint64 (see pair_loads)."""
+def gather_contact(i, j, p, k, S, dx, vel, omega, radius, inv_mass, mat, hist, hist_normal, table):
+    """Column k of a block: the contact inputs of pair (i, j) whose spring is hist[p], dx = x_j - x_i
+    (rows X_DX to X_MU_R, shared with the bond blocks); the indices are np.uint64 (see pair_loads)."""
     mi = np.uint64(mat[i])
     mj = np.uint64(mat[j])
     for d in range(3):
@@ -249,7 +249,7 @@ def pair_loads(pos, vel, omega, radius, inv_mass, mat, row_start, nbr, hist, his
                 dist = math.sqrt(dx[0] * dx[0] + dx[1] * dx[1] + dx[2] * dx[2])
                 if radius[ui] + radius[j] - dist > 0.0:
                     k = np.uint64(width)
-                    _gather_pair(ui, j, up, k, S, dx, vel, omega, radius, inv_mass, mat, hist, hist_normal, table)
+                    gather_contact(ui, j, up, k, S, dx, vel, omega, radius, inv_mass, mat, hist, hist_normal, table)
                     col_i[k] = ui
                     col_p[k] = up
                     width += 1
