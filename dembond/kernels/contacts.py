@@ -92,31 +92,6 @@ def check_overlap(i, j, delta, ri, rj, diag):
         diag[2] = j
 
 
-@njit(cache=True, error_model="numpy", inline="always")
-def touching_loads(i, j, p, nv, delta, wi, wj, phi, vel, radius, inv_mass, mat, hist, hist_normal, table, dt,
-                   out_force, out_ti, out_tj, out_work, diag):
-    """contact_math for listed pair p of particles (i, j), written to its per-pair arrays (the
-    spring and its normal to hist[p] and hist_normal[p]): what pair_loads does for each touching
-    pair, one pair at a time (tests/unit/test_pair_block.py holds the two to the same bits)."""
-    check_overlap(i, j, delta, radius[i], radius[j], diag)
-    mi = mat[i]
-    mj = mat[j]
-    mu_s = table[mi, mj, COL_MU_S]
-    cos_phi, sin_phi = cos_sin(phi) if mu_s != 0.0 else (1.0, 0.0)
-    force, t_i, t_j, work, s = contact_math(
-        nv, delta, radius[i], radius[j], (vel[i, 0], vel[i, 1], vel[i, 2]), (vel[j, 0], vel[j, 1], vel[j, 2]),
-        wi, wj, inv_mass[i], inv_mass[j], table[mi, mj, COL_ESTAR], table[mi, mj, COL_GSTAR],
-        table[mi, mj, COL_BETA], mu_s, table[mi, mj, COL_MU_R], (hist[p, 0], hist[p, 1], hist[p, 2]),
-        (hist_normal[p, 0], hist_normal[p, 1], hist_normal[p, 2]), phi, cos_phi, sin_phi, dt)
-    for d in range(3):
-        hist[p, d] = s[d]
-        hist_normal[p, d] = nv[d]
-        out_force[p, d] = force[d]
-        out_ti[p, d] = t_i[d]
-        out_tj[p, d] = t_j[d]
-    out_work[p] = work
-
-
 # Touching pairs are processed in blocks of BLOCK, as the bonds are (kernels/bonds.py): each
 # touching pair's inputs are gathered into a column of one scratch array, the block is computed in
 # loops that touch nothing but that array (LLVM vectorises them: it would not with the particles'
@@ -220,8 +195,8 @@ def _block_contact(k, S, dt):
 @njit(cache=True, error_model="numpy", parallel=True)
 def pair_loads(pos, vel, omega, radius, inv_mass, mat, row_start, nbr, hist, hist_normal,
                table, dt, pair_force, pair_torque_i, pair_torque_j, pair_work, touching, diag):
-    """Hertz-Mindlin loads of every listed pair, as touching_loads and no_contact give them pair by
-    pair (the same arithmetic in the same order: the same bits).
+    """Hertz-Mindlin loads of every listed pair (contact_math for the touching ones, no_contact for
+    those that came apart), as a pair-by-pair loop gives them (the same arithmetic in the same order: the same bits).
 
     touching[p] says whether pair p touches; a pair that stays apart writes nothing (its loads
     and spring are already zero), and gather_loads skips it."""

@@ -1,5 +1,5 @@
 """The blocked contact pass (kernels/contacts.py pair_loads) gives every listed pair the result the
-per-pair path (touching_loads, no_contact) gives it alone.
+per-pair path (touching_loads below, no_contact) gives it alone.
 
 pair_loads gathers the touching pairs into blocks of BLOCK columns of one scratch array, computes
 them in vectorised loops and writes them back. A pair's result must not depend on the block it falls
@@ -19,8 +19,9 @@ import pytest
 from numba import njit
 
 from dembond.engine.materials import interaction_tables
-from dembond.kernels.contacts import BLOCK, ROWS, no_contact, pair_loads, touching_loads
-from dembond.kernels.hertz import COL_ESTAR, COL_MU_S
+from dembond.kernels.contacts import BLOCK, ROWS, check_overlap, contact_math, no_contact, pair_loads
+from dembond.kernels.hertz import COL_BETA, COL_ESTAR, COL_GSTAR, COL_MU_R, COL_MU_S
+from dembond.kernels.vector import cos_sin
 from dembond.kernels.neighbors import build_half_list
 
 MATERIALS = [
@@ -35,6 +36,31 @@ LAWS = {
 SPACING = 1.0e-3
 DT = 1.0e-7
 OUTPUTS = ("hist", "hist_normal", "force", "torque_i", "torque_j", "work", "touching", "diag")
+
+
+@njit(error_model="numpy", inline="always")
+def touching_loads(i, j, p, nv, delta, wi, wj, phi, vel, radius, inv_mass, mat, hist, hist_normal, table, dt,
+                   out_force, out_ti, out_tj, out_work, diag):
+    """contact_math for listed pair p of particles (i, j), written to its per-pair arrays (the
+    spring and its normal to hist[p] and hist_normal[p]): what pair_loads does for each touching
+    pair, one pair at a time."""
+    check_overlap(i, j, delta, radius[i], radius[j], diag)
+    mi = mat[i]
+    mj = mat[j]
+    mu_s = table[mi, mj, COL_MU_S]
+    cos_phi, sin_phi = cos_sin(phi) if mu_s != 0.0 else (1.0, 0.0)
+    force, t_i, t_j, work, s = contact_math(
+        nv, delta, radius[i], radius[j], (vel[i, 0], vel[i, 1], vel[i, 2]), (vel[j, 0], vel[j, 1], vel[j, 2]),
+        wi, wj, inv_mass[i], inv_mass[j], table[mi, mj, COL_ESTAR], table[mi, mj, COL_GSTAR],
+        table[mi, mj, COL_BETA], mu_s, table[mi, mj, COL_MU_R], (hist[p, 0], hist[p, 1], hist[p, 2]),
+        (hist_normal[p, 0], hist_normal[p, 1], hist_normal[p, 2]), phi, cos_phi, sin_phi, dt)
+    for d in range(3):
+        hist[p, d] = s[d]
+        hist_normal[p, d] = nv[d]
+        out_force[p, d] = force[d]
+        out_ti[p, d] = t_i[d]
+        out_tj[p, d] = t_j[d]
+    out_work[p] = work
 
 
 @njit(error_model="numpy")
