@@ -147,11 +147,13 @@ def kick_drift(dt, half_skin, P, K):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _gather(i, row_start, rev_start, rev, force, torque_i, torque_j, sign_i, active):
+def _gather(i, row_start, rev_start, rev, force, torque_i, torque_j, sign_i, active, work, taken):
     """Sum of per-pair loads on particle i: rows (i is the first body) get -force and sign_i*torque_i,
     reverse rows (i is the second body) get +force and torque_j; pairs with active[p] False carry
-    no load and are skipped (an empty `active` means all are active)."""
+    no load and are skipped (an empty `active` means all are active). With a non-empty `work`,
+    the active pairs' work is added to `taken` in the same loops (one pass over the rows)."""
     every = active.shape[0] == 0
+    ledger = work.shape[0] != 0
     fx = fy = fz = tx = ty = tz = 0.0
     for p in range(row_start[i], row_start[i + 1]):
         if not (every or active[p]):
@@ -162,6 +164,8 @@ def _gather(i, row_start, rev_start, rev, force, torque_i, torque_j, sign_i, act
         tx += sign_i * torque_i[p, 0]
         ty += sign_i * torque_i[p, 1]
         tz += sign_i * torque_i[p, 2]
+        if ledger:
+            taken += work[p]
     for q in range(rev_start[i], rev_start[i + 1]):
         p = rev[q]
         if not (every or active[p]):
@@ -172,7 +176,9 @@ def _gather(i, row_start, rev_start, rev, force, torque_i, torque_j, sign_i, act
         tx += torque_j[p, 0]
         ty += torque_j[p, 1]
         tz += torque_j[p, 2]
-    return fx, fy, fz, tx, ty, tz
+        if ledger:
+            taken += work[p]
+    return fx, fy, fz, tx, ty, tz, taken
 
 
 @njit(cache=True, error_model="numpy", parallel=True)
@@ -183,6 +189,7 @@ def gather_loads(dt, gravity, ledger, P, C, B, W, K):
     mass, inv_mass, mat, driven, f_ext, t_ext, energy = P.mass, P.inv_mass, P.mat, P.driven, P.f_ext, P.t_ext, P.energy
     c_work, c_touching = C.work, C.touching
     every = C.touching[:0]  # no mask: every bond is gathered
+    no_work = C.work[:0]  # without the ledger: no work summed
     c_start, c_rev_start, c_rev, c_force, c_ti, c_tj = C.row_start, C.rev_start, C.rev_pair, C.force, C.torque_i, C.torque_j
     b_start, b_rev_start, b_rev, b_force, b_ti, b_tj = B.row_start, B.rev_start, B.rev_bond, B.force, B.torque_i, B.torque_j
     b_work = B.contact_work
@@ -197,8 +204,10 @@ def gather_loads(dt, gravity, ledger, P, C, B, W, K):
                 blk_wf[b, w, d] = 0.0
                 blk_wm[b, w, d] = 0.0
         for i in range(blocks[b], blocks[b + 1]):
-            fx, fy, fz, tx, ty, tz = _gather(i, c_start, c_rev_start, c_rev, c_force, c_ti, c_tj, 1.0, c_touching)
-            bfx, bfy, bfz, btx, bty, btz = _gather(i, b_start, b_rev_start, b_rev, b_force, b_ti, b_tj, 1.0, every)
+            fx, fy, fz, tx, ty, tz, taken = _gather(i, c_start, c_rev_start, c_rev, c_force, c_ti, c_tj, 1.0,
+                                                    c_touching, c_work if ledger else no_work, 0.0)
+            bfx, bfy, bfz, btx, bty, btz, taken = _gather(i, b_start, b_rev_start, b_rev, b_force, b_ti, b_tj, 1.0,
+                                                          every, b_work if ledger else no_work, taken)
             fx += f_ext[i, 0] + bfx
             fy += f_ext[i, 1] + bfy
             fz += f_ext[i, 2] + bfz
@@ -206,17 +215,6 @@ def gather_loads(dt, gravity, ledger, P, C, B, W, K):
             ty += t_ext[i, 1] + bty
             tz += t_ext[i, 2] + btz
             if ledger:
-                taken = 0.0
-                for p in range(c_start[i], c_start[i + 1]):
-                    if c_touching[p]:
-                        taken += c_work[p]
-                for q in range(c_rev_start[i], c_rev_start[i + 1]):
-                    if c_touching[c_rev[q]]:
-                        taken += c_work[c_rev[q]]
-                for p in range(b_start[i], b_start[i + 1]):
-                    taken += b_work[p]
-                for q in range(b_rev_start[i], b_rev_start[i + 1]):
-                    taken += b_work[b_rev[q]]
                 energy[i, ENERGY_CONTACT] += 0.5 * taken  # each pair's work is shared by its two bodies
             for w in range(nw):
                 if not w_near[i, w]:
@@ -260,11 +258,13 @@ def finish_step(dt, half_skin, damp_t, damp_r, kick, drift_next, P, B, K):
     half_dt = 0.5 * dt
     bond_damped = B.i.shape[0] > 0 and (B.damping[0] != 0.0 or B.damping[1] != 0.0)
     every = np.zeros(0, np.bool_)  # no mask: every bond is gathered
+    no_work = np.zeros(0)
     for b in prange(blocks.shape[0] - 1):
         m = 0.0
         for i in range(blocks[b], blocks[b + 1]):
             if bond_damped:
-                fx, fy, fz, tx, ty, tz = _gather(i, b_start, b_rev_start, b_rev, b_df, b_dt, b_dt, -1.0, every)
+                fx, fy, fz, tx, ty, tz, _ = _gather(i, b_start, b_rev_start, b_rev, b_df, b_dt, b_dt, -1.0, every,
+                                                    no_work, 0.0)
                 force[i, 0] += fx
                 force[i, 1] += fy
                 force[i, 2] += fz
