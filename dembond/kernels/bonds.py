@@ -86,9 +86,11 @@ def bond_math(nv, n_old, vi, vj, wi, wj, a_i, a_j, fn, fs, mn, mb, rb, kn, kt, p
                  phi, cos_phi, sin_phi)
     m = carry_by((m[0] - w_t[0] * c_b, m[1] - w_t[1] * c_b, m[2] - w_t[2] * c_b), c_half, k_half, r_half, nv,
                  phi, cos_phi, sin_phi)
-    lever = rb / polar
-    sigma = -f_n / area + 2.0 * math.sqrt(dot(m, m)) * lever
-    tau = math.sqrt(dot(s, s)) / area + abs(m_n) * lever
+    inv_area_rb = 1.0 / (area * rb)  # one division for 1 / A and the lever R_b / J = 2 / (A R_b)
+    inv_area = rb * inv_area_rb
+    lever = 2.0 * inv_area_rb
+    sigma = -f_n * inv_area + 2.0 * math.sqrt(dot(m, m)) * lever
+    tau = math.sqrt(dot(s, s)) * inv_area + abs(m_n) * lever
     return f_n, m_n, s, m, v_rel, w_rel, sigma, tau
 
 

@@ -44,9 +44,12 @@ def hertz_mindlin(delta, n, v_rel, r_star, m_star, e_star, g_star, beta, mu_s, s
     f_t_mag2 = f_t[0] * f_t[0] + f_t[1] * f_t[1] + f_t[2] * f_t[2]
     f_max = mu_s * f_nh
     if f_t_mag2 > f_max * f_max:  # sliding (compared squared: the root only when it slides)
-        scale = f_max / math.sqrt(f_t_mag2)
+        # capped force f_t f_max / |f_t| and the spring that holds it, -f_t f_max / (|f_t| S_t): one
+        # division for both (a vectorised block computes this branch for every pair: MODEL.md 3)
+        spring_per_force = f_max / (math.sqrt(f_t_mag2) * s_t)
+        scale = spring_per_force * s_t
+        s = (-f_t[0] * spring_per_force, -f_t[1] * spring_per_force, -f_t[2] * spring_per_force)
         f_t = (f_t[0] * scale, f_t[1] * scale, f_t[2] * scale)
-        s = (-f_t[0] / s_t, -f_t[1] / s_t, -f_t[2] / s_t)
     return f_n, f_nh, f_t, s, s_t
 
 
