@@ -180,7 +180,7 @@ class System:
         self._bonds = Bonds(bond_start, bond_rev_start, bond_rev, self.bond_i, self.bond_j, self.bond_state,
                             self.bond_fn, self.bond_fs, self.bond_mn, self.bond_mb, self.bond_normal,
                             self.bond_radius, self.bond_kn, self.bond_kt, self.bond_sigma_max, self.bond_tau_max,
-                            self.bond_reach, *(np.zeros((nbond, 3)) for _ in range(7)), self.bond_event_step,
+                            self.bond_reach, *(np.zeros((nbond, 3)) for _ in range(6)), self.bond_event_step,
                             self.bond_event_sigma, self.bond_event_tau, self.bond_event_pos, self.bond_damping,
                             self.bond_damp_work, self.bond_hist, self.bond_hist_normal, np.zeros(nbond))
         self._walls = Walls(self.wall_motion, self.wall_p0, self.wall_v, self.wall_amp, self.wall_param,

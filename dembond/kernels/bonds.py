@@ -33,9 +33,9 @@ X_FN, X_MN, X_RB, X_KN, X_KT, X_INTACT = range(N_INPUT_ROWS + 9, N_INPUT_ROWS + 
 N_BOND_INPUT_ROWS = N_INPUT_ROWS + 15
 # rows computed in the block: the geometry first, then the carry angle's cosines and sines, then the results
 Y_NV, Y_DIST, Y_DELTA, Y_PHI, Y_COS, Y_SIN, Y_COS2, Y_SIN2 = 45, 48, 49, 50, 51, 52, 53, 54
-Y_CF, Y_CTI, Y_CTJ, Y_HIST, Y_BF, Y_BTI, Y_BTJ, Y_FS, Y_MB, Y_VREL, Y_WREL = range(55, 88, 3)
-Y_CWORK, Y_AI, Y_FN, Y_MN, Y_SIGMA, Y_TAU = range(88, 94)
-N_ROWS = 94
+Y_CF, Y_CTI, Y_CTJ, Y_HIST, Y_BF, Y_BTI, Y_BTJ, Y_FS, Y_MB, Y_VREL = range(55, 85, 3)
+Y_CWORK, Y_AI, Y_FN, Y_MN, Y_SIGMA, Y_TAU = range(85, 91)
+N_ROWS = 91
 assert N_BOND_INPUT_ROWS == Y_NV
 
 
@@ -49,8 +49,8 @@ def bond_math(nv, n_old, vi, vj, wi, wj, a_i, a_j, fn, fs, mn, mb, rb, kn, kt, p
     by phi, half the step's mean spin about n. The tilt n_old -> n_mid equals the tilt n_mid -> nv
     (same cosine (1 + c)/L and axis n_old x nv / L, L = |n_old + nv|). Using the end-of-step normal
     instead shortens a spinning bond by pi d Omega dt per turn.
-    Returns (F_n, M_n, shear force, bending moment, contact-point relative velocity, relative spin,
-    sigma, tau) with the stresses of MODEL.md section 4.
+    Returns (F_n, M_n, shear force, bending moment, contact-point relative velocity, sigma, tau)
+    with the stresses of MODEL.md section 4.
     """
     c = dot(n_old, nv)
     n_mid = nv
@@ -91,7 +91,7 @@ def bond_math(nv, n_old, vi, vj, wi, wj, a_i, a_j, fn, fs, mn, mb, rb, kn, kt, p
     lever = 2.0 * inv_area_rb
     sigma = -f_n * inv_area + 2.0 * math.sqrt(dot(m, m)) * lever
     tau = math.sqrt(dot(s, s)) * inv_area + abs(m_n) * lever
-    return f_n, m_n, s, m, v_rel, w_rel, sigma, tau
+    return f_n, m_n, s, m, v_rel, sigma, tau
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -159,7 +159,7 @@ def _bonded_pair_math(k, S, dt):
         S[Y_COS2, k], S[Y_SIN2, k], dt)
     a_i = ri - 0.5 * delta
     a_j = rj - 0.5 * delta
-    f_n, m_n, s, m, v_rel, w_rel, sigma, tau = bond_math(
+    f_n, m_n, s, m, v_rel, sigma, tau = bond_math(
         nv, col3(S, X_NORMAL, k), vi, vj, wi, wj, a_i, a_j, S[X_FN, k], col3(S, X_FS, k), S[X_MN, k],
         col3(S, X_MB, k), S[X_RB, k], S[X_KN, k], S[X_KT, k], phi, S[Y_COS, k], S[Y_SIN, k], dt)
     nxs = cross(nv, s)
@@ -175,7 +175,6 @@ def _bonded_pair_math(k, S, dt):
     set3(S, Y_FS, k, s)
     set3(S, Y_MB, k, m)
     set3(S, Y_VREL, k, v_rel)
-    set3(S, Y_WREL, k, w_rel)
     S[Y_CWORK, k] = work
     S[Y_AI, k] = a_i
     S[Y_FN, k] = f_n
@@ -189,8 +188,8 @@ def bond_loads(dt, step, update, contacts, breakage, P, B, bond_state, table, di
     """Write every bonded pair's loads this step; with `update`, advance the intact bonds first.
 
     force[b] is the force on j (on i: minus it); torque_i/torque_j include the moments of the bond
-    force about each centre. rel_vel/rel_spin keep the contact-point relative velocity and spin
-    for the damping pass. A bond that breaks or is lost records the event and carries no load.
+    force about each centre. rel_vel keeps the contact-point relative velocity for the damping
+    pass (which takes the relative spin from the spins themselves: unchanged until the kick). A bond that breaks or is lost records the event and carries no load.
     `contacts`: the pair's Hertz-Mindlin contact (the overlay, MODEL.md section 4) is evaluated
     here, with its spring in B.hist, bonded or broken: bonded pairs stay out of the contact list.
     `breakage` False skips the strength tests (every strength infinite). bond_state is B.state,
@@ -199,7 +198,7 @@ def bond_loads(dt, step, update, contacts, breakage, P, B, bond_state, table, di
     pos, vel, omega, radius, inv_mass, mat = P.pos, P.vel, P.omega, P.radius, P.inv_mass, P.mat
     bond_i, bond_j, fn, fs, mn, mb, normal = B.i, B.j, B.fn, B.fs, B.mn, B.mb, B.normal
     bond_radius, kn, kt, sigma_max, tau_max, reach = B.radius, B.kn, B.kt, B.sigma_max, B.tau_max, B.reach
-    force, torque_i, torque_j, rel_vel, rel_spin = B.force, B.torque_i, B.torque_j, B.rel_vel, B.rel_spin
+    force, torque_i, torque_j, rel_vel = B.force, B.torque_i, B.torque_j, B.rel_vel
     event_step, event_sigma, event_tau, event_pos = B.event_step, B.event_sigma, B.event_tau, B.event_pos
     hist, hist_normal, contact_work = B.hist, B.hist_normal, B.contact_work
     nb = bond_i.shape[0]
@@ -247,7 +246,6 @@ def bond_loads(dt, step, update, contacts, breakage, P, B, bond_state, table, di
                         mb[b, d] = S[Y_MB + d, k]
                         normal[b, d] = nv[d]
                         rel_vel[b, d] = S[Y_VREL + d, k]
-                        rel_spin[b, d] = S[Y_WREL + d, k]
                     sigma = S[Y_SIGMA, k]
                     tau = S[Y_TAU, k]
                     if breakage and sigma >= sigma_max[b]:
@@ -289,7 +287,7 @@ def _damp(alpha_n, alpha_t, load, nv, rate):
 
 
 @njit(cache=True, error_model="numpy", parallel=True)
-def bond_damping(force, torque, vel, inv_mass, inv_inertia, bond_i, bond_j, state, normal, rel_vel, rel_spin,
+def bond_damping(force, torque, vel, omega, inv_mass, inv_inertia, bond_i, bond_j, state, normal, rel_vel,
                  alpha_n, alpha_t, damp_force, damp_torque, damp_work, dt):
     """Damping load on j of each intact bond from the pair's unbalanced relative load (MODEL.md 4).
 
@@ -317,13 +315,14 @@ def bond_damping(force, torque, vel, inv_mass, inv_inertia, bond_i, bond_j, stat
         t = (i_star * (torque[j, 0] * inv_inertia[j] - torque[i, 0] * inv_inertia[i]),
              i_star * (torque[j, 1] * inv_inertia[j] - torque[i, 1] * inv_inertia[i]),
              i_star * (torque[j, 2] * inv_inertia[j] - torque[i, 2] * inv_inertia[i]))
+        w_rel = (omega[j, 0] - omega[i, 0], omega[j, 1] - omega[i, 1], omega[j, 2] - omega[i, 2])
         df = _damp(alpha_n, alpha_t, f, nv, (rel_vel[b, 0], rel_vel[b, 1], rel_vel[b, 2]))
-        dm = _damp(alpha_n, alpha_t, t, nv, (rel_spin[b, 0], rel_spin[b, 1], rel_spin[b, 2]))
+        dm = _damp(alpha_n, alpha_t, t, nv, w_rel)
         for d in range(3):
             damp_force[b, d] = df[d]
             damp_torque[b, d] = dm[d]
         dv = (vel[j, 0] - vel[i, 0], vel[j, 1] - vel[i, 1], vel[j, 2] - vel[i, 2])
-        damp_work[b] -= dt * (dot(df, dv) + dot(dm, (rel_spin[b, 0], rel_spin[b, 1], rel_spin[b, 2])))
+        damp_work[b] -= dt * (dot(df, dv) + dot(dm, w_rel))
 
 
 @njit(cache=True, error_model="numpy")

@@ -21,7 +21,7 @@ Pairs = namedtuple("Pairs", [
 # Bonds sorted by (i, j): row_start/rev_start/rev_bond gather them per particle like the pairs.
 Bonds = namedtuple("Bonds", [
     "row_start", "rev_start", "rev_bond", "i", "j", "state", "fn", "fs", "mn", "mb", "normal", "radius", "kn",
-    "kt", "sigma_max", "tau_max", "reach", "force", "torque_i", "torque_j", "rel_vel", "rel_spin",
+    "kt", "sigma_max", "tau_max", "reach", "force", "torque_i", "torque_j", "rel_vel",
     "damp_force", "damp_torque", "event_step", "event_sigma", "event_tau", "event_pos", "damping", "damp_work",
     "hist", "hist_normal", "contact_work"])
 # hist/hist_normal/contact_work: the bonded pair's own Hertz-Mindlin contact (the overlay), kept with

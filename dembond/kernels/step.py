@@ -345,8 +345,8 @@ def _loads(dt, step, gravity, damp_t, damp_r, half_skin, kick, drift_next, P, C,
         for w in range(W.force.shape[0]):
             W.work[w] -= dt * (W.force[w, 0] * W.vel[w, 0] + W.force[w, 1] * W.vel[w, 1] + W.force[w, 2] * W.vel[w, 2])
     if B.i.shape[0] > 0 and (B.damping[0] != 0.0 or B.damping[1] != 0.0):
-        bond_damping(P.force, P.torque, P.vel, P.inv_mass, P.inv_inertia, B.i, B.j, B.state, B.normal, B.rel_vel,
-                     B.rel_spin, B.damping[0], B.damping[1], B.damp_force, B.damp_torque,
+        bond_damping(P.force, P.torque, P.vel, P.omega, P.inv_mass, P.inv_inertia, B.i, B.j, B.state, B.normal,
+                     B.rel_vel, B.damping[0], B.damping[1], B.damp_force, B.damp_torque,
                      B.damp_work, dt if kick else 0.0)
     finish_step(dt, half_skin, damp_t, damp_r, kick, drift_next, P, B, K)
 

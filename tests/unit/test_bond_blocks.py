@@ -37,10 +37,10 @@ time: {end: 1.0e-5, dt: 2.0e-8}
 """
 
 PER_BOND = ("i", "j", "state", "fn", "fs", "mn", "mb", "normal", "radius", "kn", "kt", "sigma_max", "tau_max",
-            "reach", "force", "torque_i", "torque_j", "rel_vel", "rel_spin", "damp_force", "damp_torque",
+            "reach", "force", "torque_i", "torque_j", "rel_vel", "damp_force", "damp_torque",
             "event_step", "event_sigma", "event_tau", "event_pos", "damp_work", "hist", "hist_normal",
             "contact_work")
-WRITTEN = ("state", "fn", "fs", "mn", "mb", "normal", "force", "torque_i", "torque_j", "rel_vel", "rel_spin",
+WRITTEN = ("state", "fn", "fs", "mn", "mb", "normal", "force", "torque_i", "torque_j", "rel_vel",
            "event_step", "event_sigma", "event_tau", "event_pos", "hist", "hist_normal", "contact_work")
 
 
