@@ -181,10 +181,55 @@ def _gather(i, row_start, rev_start, rev, force, torque_i, torque_j, sign_i, act
     return fx, fy, fz, tx, ty, tz, taken
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _finish_particle(i, dt, half_skin, damp_t, damp_r, kick, drift_next, spin, pos, vel, omega, force, torque,
+                     radius, inv_mass, inv_inertia, driven, drive_vel, x_ref, f_ext, t_ext, energy, diag):
+    """Particle damping of particle i's total load (bond damping already added), then (kick) its
+    second half kick and (drift_next) the next step's first half kick and drift. Returns the
+    displacement^2 since the list was built (0 without drift)."""
+    if not driven[i]:
+        taken = 0.0
+        if damp_t != 0.0:  # Cundall local damping per component (MODEL.md section 8)
+            for d in range(3):
+                c = damp_t * abs(force[i, d]) * np.sign(vel[i, d])
+                force[i, d] -= c
+                taken += c * vel[i, d]
+        if damp_r != 0.0:
+            for d in range(3):
+                c = damp_r * abs(torque[i, d]) * np.sign(omega[i, d])
+                torque[i, d] -= c
+                taken += c * omega[i, d]
+        if kick:
+            energy[i, ENERGY_PARTICLE_DAMPING] += taken * dt
+            energy[i, ENERGY_LOAD] += dt * (f_ext[i, 0] * vel[i, 0] + f_ext[i, 1] * vel[i, 1]
+                                            + f_ext[i, 2] * vel[i, 2] + t_ext[i, 0] * omega[i, 0]
+                                            + t_ext[i, 1] * omega[i, 1] + t_ext[i, 2] * omega[i, 2])
+    elif kick:  # the drive holds the velocity against the loads: it does -F.v of work
+        energy[i, ENERGY_DRIVE] -= dt * (force[i, 0] * vel[i, 0] + force[i, 1] * vel[i, 1]
+                                         + force[i, 2] * vel[i, 2])
+    if not kick:
+        return 0.0
+    if driven[i]:
+        for d in range(3):
+            vel[i, d] = drive_vel[i, d]
+            omega[i, d] = 0.0
+    else:
+        _kick(i, 0.5 * dt, vel, omega, force, torque, inv_mass, inv_inertia, spin)
+    if not drift_next:
+        return 0.0
+    disp2, bad = _kick_drift(i, dt, pos, vel, omega, force, torque, inv_mass, inv_inertia, radius, driven,
+                             drive_vel, x_ref, half_skin * half_skin, spin)
+    if bad:
+        diag[0] = i + 1
+    return disp2
+
+
 @njit(cache=True, error_model="numpy", parallel=True)
-def gather_loads(dt, gravity, ledger, P, C, B, W, K):
+def gather_loads(dt, gravity, kick, finish, drift_next, half_skin, damp_t, damp_r, P, C, B, W, K):
     """Total undamped load on every particle: external, contacts, bonds, walls and gravity; with
-    `ledger`, each particle's share of the work its contacts took out this step."""
+    `kick` (the ledger is kept), each particle's share of the work its contacts took out this step.
+    With `finish` (no bond damping, which needs every particle's total first), each particle is
+    also finished here as finish_step would: one pass over the particles instead of two."""
     pos, vel, omega, force, torque, radius = P.pos, P.vel, P.omega, P.force, P.torque, P.radius
     mass, inv_mass, mat, driven, f_ext, t_ext, energy = P.mass, P.inv_mass, P.mat, P.driven, P.f_ext, P.t_ext, P.energy
     c_work, c_touching = C.work, C.touching
@@ -197,8 +242,13 @@ def gather_loads(dt, gravity, ledger, P, C, B, W, K):
     w_kind, w_pos, w_normal, w_radius, w_length, w_vel = W.kind, W.pos, W.normal, W.radius, W.length, W.vel
     w_table, w_hist, w_hist_normal, w_near = W.table, W.hist, W.hist_normal, W.near
     blocks, blk_wf, blk_wm, diag = K.blocks, K.blk_wf, K.blk_wm, K.diag
+    blk_max = K.blk_max  # on its own: unpacked with the four above, numba lost the writes to it
+    inv_inertia, drive_vel, x_ref = P.inv_inertia, P.drive_vel, P.x_ref
+    spin = K.flags[FLAG_SPIN] != 0
+    ledger = kick
     nw = w_kind.shape[0]
     for b in prange(blocks.shape[0] - 1):
+        disp2_max = 0.0
         for w in range(nw):
             for d in range(3):
                 blk_wf[b, w, d] = 0.0
@@ -243,68 +293,40 @@ def gather_loads(dt, gravity, ledger, P, C, B, W, K):
             torque[i, 0] = tx
             torque[i, 1] = ty
             torque[i, 2] = tz
+            if finish:
+                disp2_max = max(disp2_max, _finish_particle(
+                    i, dt, half_skin, damp_t, damp_r, kick, drift_next, spin, pos, vel, omega, force, torque, radius,
+                    inv_mass, inv_inertia, driven, drive_vel, x_ref, f_ext, t_ext, energy, diag))
+        blk_max[b] = disp2_max  # 0 unless finishing with a drift (finish_step writes it otherwise)
 
 
 @njit(cache=True, error_model="numpy", parallel=True)
 def finish_step(dt, half_skin, damp_t, damp_r, kick, drift_next, P, B, K):
     """Add bond damping and particle damping to the loads, then (kick) the second half kick and
-    (drift_next) the next step's first half kick and drift."""
+    (drift_next) the next step's first half kick and drift. Only scenes with bond damping need this
+    pass: the others finish each particle in gather_loads (the bond damping needs every total first)."""
     pos, vel, omega, force, torque, radius = P.pos, P.vel, P.omega, P.force, P.torque, P.radius
     inv_mass, inv_inertia, driven, drive_vel, x_ref = P.inv_mass, P.inv_inertia, P.driven, P.drive_vel, P.x_ref
     f_ext, t_ext, energy = P.f_ext, P.t_ext, P.energy
     b_start, b_rev_start, b_rev, b_df, b_dt = B.row_start, B.rev_start, B.rev_bond, B.damp_force, B.damp_torque
     blocks, blk_max, diag = K.blocks, K.blk_max, K.diag
     spin = K.flags[FLAG_SPIN] != 0
-    half_dt = 0.5 * dt
-    bond_damped = B.i.shape[0] > 0 and (B.damping[0] != 0.0 or B.damping[1] != 0.0)
     every = np.zeros(0, np.bool_)  # no mask: every bond is gathered
     no_work = np.zeros(0)
     for b in prange(blocks.shape[0] - 1):
         m = 0.0
         for i in range(blocks[b], blocks[b + 1]):
-            if bond_damped:
-                fx, fy, fz, tx, ty, tz, _ = _gather(i, b_start, b_rev_start, b_rev, b_df, b_dt, b_dt, -1.0, every,
-                                                    no_work, 0.0)
-                force[i, 0] += fx
-                force[i, 1] += fy
-                force[i, 2] += fz
-                torque[i, 0] += tx
-                torque[i, 1] += ty
-                torque[i, 2] += tz
-            if not driven[i]:
-                taken = 0.0
-                if damp_t != 0.0:  # Cundall local damping per component (MODEL.md section 8)
-                    for d in range(3):
-                        c = damp_t * abs(force[i, d]) * np.sign(vel[i, d])
-                        force[i, d] -= c
-                        taken += c * vel[i, d]
-                if damp_r != 0.0:
-                    for d in range(3):
-                        c = damp_r * abs(torque[i, d]) * np.sign(omega[i, d])
-                        torque[i, d] -= c
-                        taken += c * omega[i, d]
-                if kick:
-                    energy[i, ENERGY_PARTICLE_DAMPING] += taken * dt
-                    energy[i, ENERGY_LOAD] += dt * (f_ext[i, 0] * vel[i, 0] + f_ext[i, 1] * vel[i, 1]
-                                                    + f_ext[i, 2] * vel[i, 2] + t_ext[i, 0] * omega[i, 0]
-                                                    + t_ext[i, 1] * omega[i, 1] + t_ext[i, 2] * omega[i, 2])
-            elif kick:  # the drive holds the velocity against the loads: it does -F.v of work
-                energy[i, ENERGY_DRIVE] -= dt * (force[i, 0] * vel[i, 0] + force[i, 1] * vel[i, 1]
-                                                 + force[i, 2] * vel[i, 2])
-            if not kick:
-                continue
-            if driven[i]:
-                for d in range(3):
-                    vel[i, d] = drive_vel[i, d]
-                    omega[i, d] = 0.0
-            else:
-                _kick(i, half_dt, vel, omega, force, torque, inv_mass, inv_inertia, spin)
-            if drift_next:
-                disp2, bad = _kick_drift(i, dt, pos, vel, omega, force, torque, inv_mass, inv_inertia,
-                                         radius, driven, drive_vel, x_ref, half_skin * half_skin, spin)
-                if bad:
-                    diag[0] = i + 1
-                m = max(m, disp2)
+            fx, fy, fz, tx, ty, tz, _ = _gather(i, b_start, b_rev_start, b_rev, b_df, b_dt, b_dt, -1.0, every,
+                                                no_work, 0.0)
+            force[i, 0] += fx
+            force[i, 1] += fy
+            force[i, 2] += fz
+            torque[i, 0] += tx
+            torque[i, 1] += ty
+            torque[i, 2] += tz
+            m = max(m, _finish_particle(i, dt, half_skin, damp_t, damp_r, kick, drift_next, spin, pos, vel, omega,
+                                        force, torque, radius, inv_mass, inv_inertia, driven, drive_vel, x_ref,
+                                        f_ext, t_ext, energy, diag))
         blk_max[b] = m
 
 
@@ -338,17 +360,18 @@ def _loads(dt, step, gravity, damp_t, damp_r, half_skin, kick, drift_next, P, C,
     if B.i.shape[0] > 0:  # the start of a run (no kick) sees the bonded pairs' contacts only
         bond_loads(dt, step, kick, K.flags[FLAG_BONDED_IN_LIST] == 0, K.flags[FLAG_BREAKAGE] != 0, P, B, B.state, C.table,
                    K.diag)
-    gather_loads(dt, gravity, kick, P, C, B, W, K)
+    bond_damped = B.i.shape[0] > 0 and (B.damping[0] != 0.0 or B.damping[1] != 0.0)
+    gather_loads(dt, gravity, kick, not bond_damped, drift_next, half_skin, damp_t, damp_r, P, C, B, W, K)
     _sum_blocks(K.blk_wf, W.force)
     _sum_blocks(K.blk_wm, W.moment)
     if kick:  # a moving wall does work -F_wall . v_wall on the particles
         for w in range(W.force.shape[0]):
             W.work[w] -= dt * (W.force[w, 0] * W.vel[w, 0] + W.force[w, 1] * W.vel[w, 1] + W.force[w, 2] * W.vel[w, 2])
-    if B.i.shape[0] > 0 and (B.damping[0] != 0.0 or B.damping[1] != 0.0):
+    if bond_damped:
         bond_damping(P.force, P.torque, P.vel, P.omega, P.inv_mass, P.inv_inertia, B.i, B.j, B.state, B.normal,
                      B.rel_vel, B.damping[0], B.damping[1], B.damp_force, B.damp_torque,
                      B.damp_work, dt if kick else 0.0)
-    finish_step(dt, half_skin, damp_t, damp_r, kick, drift_next, P, B, K)
+        finish_step(dt, half_skin, damp_t, damp_r, kick, drift_next, P, B, K)
 
 
 @njit(cache=True, error_model="numpy")
