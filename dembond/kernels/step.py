@@ -95,7 +95,14 @@ def _move_walls(step, dt, W):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _kick(i, half_dt, vel, omega, force, torque, inv_mass, inv_inertia, spin):
+def _half_kick(i, dt, vel, omega, force, torque, inv_mass, inv_inertia, driven, drive_vel, spin):
+    """Half kick of particle i; a driven particle keeps its prescribed velocity and no spin."""
+    if driven[i]:
+        for d in range(3):
+            vel[i, d] = drive_vel[i, d]
+            omega[i, d] = 0.0
+        return
+    half_dt = 0.5 * dt
     for d in range(3):
         vel[i, d] += force[i, d] * inv_mass[i] * half_dt
     if spin:  # without anything that makes a torque, every spin keeps its value
@@ -110,12 +117,7 @@ def _kick_drift(i, dt, pos, vel, omega, force, torque, inv_mass, inv_inertia, ra
 
     The flag says the step is far too large: the centre, or a point on the surface through the
     spin, moves more than half the skin in one step (or the state became NaN)."""
-    if driven[i]:
-        for d in range(3):
-            vel[i, d] = drive_vel[i, d]
-            omega[i, d] = 0.0
-    else:
-        _kick(i, 0.5 * dt, vel, omega, force, torque, inv_mass, inv_inertia, spin)
+    _half_kick(i, dt, vel, omega, force, torque, inv_mass, inv_inertia, driven, drive_vel, spin)
     step2 = 0.0
     disp2 = 0.0
     for d in range(3):
@@ -209,12 +211,7 @@ def _finish_particle(i, dt, half_skin, damp_t, damp_r, kick, drift_next, spin, p
                                          + force[i, 2] * vel[i, 2])
     if not kick:
         return 0.0
-    if driven[i]:
-        for d in range(3):
-            vel[i, d] = drive_vel[i, d]
-            omega[i, d] = 0.0
-    else:
-        _kick(i, 0.5 * dt, vel, omega, force, torque, inv_mass, inv_inertia, spin)
+    _half_kick(i, dt, vel, omega, force, torque, inv_mass, inv_inertia, driven, drive_vel, spin)
     if not drift_next:
         return 0.0
     disp2, bad = _kick_drift(i, dt, pos, vel, omega, force, torque, inv_mass, inv_inertia, radius, driven,
