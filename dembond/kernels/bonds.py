@@ -189,7 +189,8 @@ def bond_loads(dt, step, update, contacts, breakage, P, B, bond_state, table, di
 
     force[b] is the force on j (on i: minus it); torque_i/torque_j include the moments of the bond
     force about each centre. rel_vel keeps the contact-point relative velocity for the damping
-    pass (which takes the relative spin from the spins themselves: unchanged until the kick). A bond that breaks or is lost records the event and carries no load.
+    pass (which takes the relative spin from the spins themselves: unchanged until the kick). A
+    bond that breaks or is lost records the event and carries no load.
     `contacts`: the pair's Hertz-Mindlin contact (the overlay, MODEL.md section 4) is evaluated
     here, with its spring in B.hist, bonded or broken: bonded pairs stay out of the contact list.
     `breakage` False skips the strength tests (every strength infinite). bond_state is B.state,

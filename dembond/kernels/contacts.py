@@ -196,7 +196,8 @@ def _block_contact(k, S, dt):
 def pair_loads(pos, vel, omega, radius, inv_mass, mat, row_start, nbr, hist, hist_normal,
                table, dt, pair_force, pair_torque_i, pair_torque_j, pair_work, touching, diag):
     """Hertz-Mindlin loads of every listed pair (contact_math for the touching ones, no_contact for
-    those that came apart), as a pair-by-pair loop gives them (the same arithmetic in the same order: the same bits).
+    those that came apart), bit for bit as a pair-by-pair loop gives them (the same arithmetic in
+    the same order).
 
     touching[p] says whether pair p touches; a pair that stays apart writes nothing (its loads
     and spring are already zero), and gather_loads skips it."""

@@ -44,8 +44,9 @@ def hertz_mindlin(delta, n, v_rel, r_star, m_star, e_star, g_star, beta, mu_s, s
     f_t_mag2 = f_t[0] * f_t[0] + f_t[1] * f_t[1] + f_t[2] * f_t[2]
     f_max = mu_s * f_nh
     if f_t_mag2 > f_max * f_max:  # sliding (compared squared: the root only when it slides)
-        # capped force f_t f_max / |f_t| and the spring that holds it, -f_t f_max / (|f_t| S_t): one
-        # division for both (a vectorised block computes this branch for every pair: MODEL.md 3)
+        # Coulomb cap (MODEL.md section 3): force f_t f_max / |f_t| and the spring that holds it,
+        # -f_t f_max / (|f_t| S_t), with one division for both (a vectorised block computes this
+        # branch for every pair, sliding or not)
         spring_per_force = f_max / (math.sqrt(f_t_mag2) * s_t)
         scale = spring_per_force * s_t
         s = (-f_t[0] * spring_per_force, -f_t[1] * spring_per_force, -f_t[2] * spring_per_force)

@@ -186,9 +186,9 @@ def _gather(i, row_start, rev_start, rev, force, torque_i, torque_j, sign_i, act
 @njit(cache=True, error_model="numpy", inline="always")
 def _finish_particle(i, dt, half_skin, damp_t, damp_r, kick, drift_next, spin, pos, vel, omega, force, torque,
                      radius, inv_mass, inv_inertia, driven, drive_vel, x_ref, f_ext, t_ext, energy, diag):
-    """Particle damping of particle i's total load (bond damping already added), then (kick) its
-    second half kick and (drift_next) the next step's first half kick and drift. Returns the
-    displacement^2 since the list was built (0 without drift)."""
+    """Particle damping of particle i's total load (its bond damping, if any, already added), then
+    (kick) its second half kick and (drift_next) the next step's first half kick and drift. Returns
+    the displacement^2 since the list was built (0 without drift)."""
     if not driven[i]:
         taken = 0.0
         if damp_t != 0.0:  # Cundall local damping per component (MODEL.md section 8)

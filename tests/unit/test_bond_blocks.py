@@ -14,7 +14,7 @@ import numpy as np
 from dembond.deck import load_deck
 from dembond.engine.setup import build_system
 from dembond.kernels.bonds import BLOCK, BOND_INTACT, BOND_LOST, BOND_SHEAR, BOND_TENSILE, bond_loads
-from dembond.kernels.layout import FLAG_BONDED_IN_LIST, Bonds
+from dembond.kernels.layout import FLAG_BONDED_IN_LIST
 
 DECK = """\
 name: block
