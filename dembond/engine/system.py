@@ -9,6 +9,7 @@ from dataclasses import dataclass, field, fields
 import numba
 import numpy as np
 
+from ..kernels.bonds import bond_chunks
 from ..kernels.contacts import STATUS_OK, STATUS_REBUILD, STATUS_UNSTABLE
 from ..kernels.neighbors import build_half_list, carry_history, drop_listed, find_pairs, reverse_index
 from ..kernels.layout import (FLAG_BONDED_IN_LIST, FLAG_EVERY_WALL, FLAG_FRICTION, N_FLAGS,
@@ -177,12 +178,16 @@ class System:
         self._pairs = Pairs(self.row_start, self.nbr, rev_start, rev_pair, self.hist, self.hist_normal,
                             np.zeros((npair, 3)), np.zeros((npair, 3)), np.zeros((npair, 3)), np.zeros(npair),
                             self.table, np.ones(npair, np.bool_))  # all "touching": the first pass zeroes those apart
-        self._bonds = Bonds(bond_start, bond_rev_start, bond_rev, self.bond_i, self.bond_j, self.bond_state,
-                            self.bond_fn, self.bond_fs, self.bond_mn, self.bond_mb, self.bond_normal,
-                            self.bond_radius, self.bond_kn, self.bond_kt, self.bond_sigma_max, self.bond_tau_max,
-                            self.bond_reach, *(np.zeros((nbond, 3)) for _ in range(6)), self.bond_event_step,
-                            self.bond_event_sigma, self.bond_event_tau, self.bond_event_pos, self.bond_damping,
-                            self.bond_damp_work, self.bond_hist, self.bond_hist_normal, np.zeros(nbond))
+        chunk_particles, chunk_bonds, cross_end = bond_chunks(n, bond_start, bond_rev_start, bond_rev, self.bond_i)
+        summed = n if nbond else 0  # without bonds the gather skips the bond sums
+        self._bonds = Bonds(bond_start, bond_rev_start, bond_rev, cross_end, chunk_bonds, chunk_particles,
+                            self.bond_i, self.bond_j, self.bond_state, self.bond_fn, self.bond_fs, self.bond_mn,
+                            self.bond_mb, self.bond_normal, self.bond_radius, self.bond_kn, self.bond_kt,
+                            self.bond_sigma_max, self.bond_tau_max, self.bond_reach, np.zeros((nbond, 3)),
+                            np.zeros((summed, 3)), np.zeros((summed, 3)), np.zeros(summed), np.zeros((nbond, 3)),
+                            np.zeros((nbond, 3)), np.zeros(nbond), self.bond_event_step, self.bond_event_sigma,
+                            self.bond_event_tau, self.bond_event_pos, self.bond_damping, self.bond_damp_work,
+                            self.bond_hist, self.bond_hist_normal)
         self._walls = Walls(self.wall_motion, self.wall_p0, self.wall_v, self.wall_amp, self.wall_param,
                             self.wall_kind, self.wall_normal, self.wall_radius, self.wall_length, np.zeros((nw, 3)),
                             np.zeros((nw, 3)), np.zeros((nw, 3)),

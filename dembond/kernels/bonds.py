@@ -1,8 +1,10 @@
 """The bonded-particle model (MODEL.md section 4): incremental bond loads, breakage, loss, damping.
 
-Bonds are flat arrays sorted by (i, j) with i < j, so they gather per particle through the same
-CSR pattern as the contact pairs: per-bond loads first (one thread per bond, no races), then a
-per-particle sum in a fixed order.
+Bonds are flat arrays sorted by (i, j) with i < j, walked in chunks of consecutive particles
+(kernels/layout.py Bonds): each chunk sums its bonds' loads straight into its own particles, in
+bond order, and leaves only the loads on particles of later chunks per bond. The sums never leave
+the cache (no per-bond loads to write and gather again) and their order depends on the particle
+count alone, so results are the same bits on any number of threads.
 """
 
 import math
@@ -19,6 +21,30 @@ BOND_INTACT = 0
 BOND_TENSILE = 1
 BOND_SHEAR = 2
 BOND_LOST = 3
+
+# Particles per bond chunk, at least: a chunk's bonds whose j lies beyond it pay a per-bond store
+# and a gather; at 4096 they are a few per cent of an FCC block's. The chunk count is a power of
+# two so that it splits evenly over 2 or 4 threads.
+CHUNK_PARTICLES = 4096
+MAX_CHUNKS = 64
+
+
+def bond_chunks(n, row_start, rev_start, rev_bond, bond_i, count=0):
+    """(chunk_particles, chunk_bonds, cross_end) for n particles and bonds sorted by (i, j), in
+    `count` chunks (0: by CHUNK_PARTICLES). Fixed by n and the bonds alone, never by the thread
+    count: the sums' order must not change."""
+    if count == 0:
+        count = 1
+        while 2 * count * CHUNK_PARTICLES <= n and count < MAX_CHUNKS:
+            count *= 2
+    chunk_particles = np.linspace(0, n, count + 1).astype(np.int64)
+    chunk_bonds = row_start[chunk_particles]
+    owner = np.searchsorted(chunk_particles, np.arange(n), side="right") - 1  # chunk of each particle
+    first = bond_i[rev_bond]  # the i of each reverse row
+    rows_of = np.repeat(np.arange(n), np.diff(rev_start))
+    crossing = first < chunk_particles[owner[rows_of]]  # i in an earlier chunk than j
+    cross_end = rev_start[:-1] + np.bincount(rows_of[crossing], minlength=n)
+    return chunk_particles, chunk_bonds, cross_end.astype(np.int64)
 
 
 # Bonds are processed in blocks of BLOCK, like the touching pairs (contacts.py): gather each
@@ -185,12 +211,14 @@ def _bonded_pair_math(k, S, dt):
 
 @njit(cache=True, error_model="numpy", parallel=True)
 def bond_loads(dt, step, update, contacts, breakage, P, B, bond_state, table, diag):
-    """Write every bonded pair's loads this step; with `update`, advance the intact bonds first.
+    """Sum every bonded pair's loads this step; with `update`, advance the intact bonds first.
 
-    force[b] is the force on j (on i: minus it); torque_i/torque_j include the moments of the bond
-    force about each centre. rel_vel keeps the contact-point relative velocity for the damping
-    pass (which takes the relative spin from the spins themselves: unchanged until the kick). A
-    bond that breaks or is lost records the event and carries no load.
+    Chunk by chunk (kernels/layout.py Bonds): sum_force/sum_torque/sum_work of each particle get
+    its bonds' loads in bond order (the force on j is F, on i -F; each torque includes the moment
+    of F about its centre; the work is counted for both bodies); a crossing bond's loads on j go to
+    cross_force/cross_torque/cross_work. rel_vel keeps the contact-point relative velocity for the
+    damping pass (which takes the relative spin from the spins themselves: unchanged until the
+    kick). A bond that breaks or is lost records the event and carries no load.
     `contacts`: the pair's Hertz-Mindlin contact (the overlay, MODEL.md section 4) is evaluated
     here, with its spring in B.hist, bonded or broken: bonded pairs stay out of the contact list.
     `breakage` False skips the strength tests (every strength infinite). bond_state is B.state,
@@ -199,68 +227,94 @@ def bond_loads(dt, step, update, contacts, breakage, P, B, bond_state, table, di
     pos, vel, omega, radius, inv_mass, mat = P.pos, P.vel, P.omega, P.radius, P.inv_mass, P.mat
     bond_i, bond_j, fn, fs, mn, mb, normal = B.i, B.j, B.fn, B.fs, B.mn, B.mb, B.normal
     bond_radius, kn, kt, sigma_max, tau_max, reach = B.radius, B.kn, B.kt, B.sigma_max, B.tau_max, B.reach
-    force, torque_i, torque_j, rel_vel = B.force, B.torque_i, B.torque_j, B.rel_vel
     event_step, event_sigma, event_tau, event_pos = B.event_step, B.event_sigma, B.event_tau, B.event_pos
-    hist, hist_normal, contact_work = B.hist, B.hist_normal, B.contact_work
-    nb = bond_i.shape[0]
-    for blk in prange((nb + BLOCK - 1) // BLOCK):
-        lo = blk * BLOCK
-        width = min(nb, lo + BLOCK) - lo
-        S = np.empty((N_ROWS, STRIDE))  # STRIDE: see contacts.py
-        for k in range(width):  # unsigned indices: numba tests signed ones for wrap-around (contacts.py)
-            _gather_bond(np.uint64(lo + k), k, S, pos, vel, omega, radius, inv_mass, mat, bond_i, bond_j, bond_state,
-                         fn, fs, mn, mb, normal, bond_radius, kn, kt, hist, hist_normal, table, update)
-        for k in range(width, BLOCK):  # the last block's spare columns: computed, never used
-            for row in range(N_BOND_INPUT_ROWS):
-                S[row, k] = 0.0
-        for k in range(BLOCK):
-            _pair_geometry(k, S, dt)
-        for k in range(width):
-            _carry_trig(k, S)
-        for k in range(BLOCK):
-            _bonded_pair_math(k, S, dt)
-        for k in range(width):
-            b = np.uint64(lo + k)
-            i = np.uint64(bond_i[b])
-            delta = S[Y_DELTA, k]
-            touching = contacts and delta > 0.0
-            if touching:
-                check_overlap(i, bond_j[b], delta, radius[i], radius[bond_j[b]], diag)
+    hist, hist_normal, rel_vel = B.hist, B.hist_normal, B.rel_vel
+    chunk_bonds, chunk_particles = B.chunk_bonds, B.chunk_particles
+    sum_force = B.sum_force
+    sum_torque = B.sum_torque
+    sum_work = B.sum_work
+    cross_force = B.cross_force
+    cross_torque = B.cross_torque
+    cross_work = B.cross_work
+    for c in prange(chunk_bonds.shape[0] - 1):
+        last = np.uint64(chunk_particles[c + 1])  # bonds with j >= last are crossing
+        for p in range(chunk_particles[c], chunk_particles[c + 1]):
+            sum_work[p] = 0.0
             for d in range(3):
-                hist[b, d] = S[Y_HIST + d, k] if touching else 0.0
+                sum_force[p, d] = 0.0
+                sum_torque[p, d] = 0.0
+        S = np.empty((N_ROWS, STRIDE))  # STRIDE: see contacts.py
+        for lo in range(chunk_bonds[c], chunk_bonds[c + 1], BLOCK):
+            width = min(chunk_bonds[c + 1], lo + BLOCK) - lo
+            for k in range(width):  # unsigned indices: numba tests signed ones for wrap-around (contacts.py)
+                _gather_bond(np.uint64(lo + k), k, S, pos, vel, omega, radius, inv_mass, mat, bond_i, bond_j, bond_state,
+                             fn, fs, mn, mb, normal, bond_radius, kn, kt, hist, hist_normal, table, update)
+            for k in range(width, BLOCK):  # a chunk's last block's spare columns: computed, never used
+                for row in range(N_BOND_INPUT_ROWS):
+                    S[row, k] = 0.0
+            for k in range(BLOCK):
+                _pair_geometry(k, S, dt)
+            for k in range(width):
+                _carry_trig(k, S)
+            for k in range(BLOCK):
+                _bonded_pair_math(k, S, dt)
+            for k in range(width):
+                b = np.uint64(lo + k)
+                i = np.uint64(bond_i[b])
+                delta = S[Y_DELTA, k]
+                touching = contacts and delta > 0.0
                 if touching:
-                    hist_normal[b, d] = S[Y_NV + d, k]
-            contact_work[b] = S[Y_CWORK, k] if touching else 0.0
-            bonded = S[X_INTACT, k] != 0.0
-            if bonded:
-                nv = col3(S, Y_NV, k)
-                a_i = S[Y_AI, k]
-                if S[Y_DIST, k] > reach[b]:  # contact radii no longer overlap (MODEL.md section 4: loss)
-                    _retire(b, BOND_LOST, step, 0.0, 0.0, pos, i, a_i, nv, bond_state, event_step, event_sigma,
-                            event_tau, event_pos)
-                    bonded = False
+                    check_overlap(i, bond_j[b], delta, radius[i], radius[bond_j[b]], diag)
+                for d in range(3):
+                    hist[b, d] = S[Y_HIST + d, k] if touching else 0.0
+                    if touching:
+                        hist_normal[b, d] = S[Y_NV + d, k]
+                bonded = S[X_INTACT, k] != 0.0
+                if bonded:
+                    nv = col3(S, Y_NV, k)
+                    a_i = S[Y_AI, k]
+                    if S[Y_DIST, k] > reach[b]:  # contact radii no longer overlap (MODEL.md section 4: loss)
+                        _retire(b, BOND_LOST, step, 0.0, 0.0, pos, i, a_i, nv, bond_state, event_step, event_sigma,
+                                event_tau, event_pos)
+                        bonded = False
+                    else:
+                        fn[b] = S[Y_FN, k]
+                        mn[b] = S[Y_MN, k]
+                        for d in range(3):
+                            fs[b, d] = S[Y_FS + d, k]
+                            mb[b, d] = S[Y_MB + d, k]
+                            normal[b, d] = nv[d]
+                            rel_vel[b, d] = S[Y_VREL + d, k]
+                        sigma = S[Y_SIGMA, k]
+                        tau = S[Y_TAU, k]
+                        if breakage and sigma >= sigma_max[b]:
+                            _retire(b, BOND_TENSILE, step, sigma, tau, pos, i, a_i, nv, bond_state, event_step,
+                                    event_sigma, event_tau, event_pos)
+                            bonded = False
+                        elif breakage and tau >= tau_max[b]:
+                            _retire(b, BOND_SHEAR, step, sigma, tau, pos, i, a_i, nv, bond_state, event_step,
+                                    event_sigma, event_tau, event_pos)
+                            bonded = False
+                j = np.uint64(bond_j[b])
+                own_j = j < last
+                work = S[Y_CWORK, k] if touching else 0.0
+                sum_work[i] += work
+                if own_j:
+                    sum_work[j] += work
                 else:
-                    fn[b] = S[Y_FN, k]
-                    mn[b] = S[Y_MN, k]
-                    for d in range(3):
-                        fs[b, d] = S[Y_FS + d, k]
-                        mb[b, d] = S[Y_MB + d, k]
-                        normal[b, d] = nv[d]
-                        rel_vel[b, d] = S[Y_VREL + d, k]
-                    sigma = S[Y_SIGMA, k]
-                    tau = S[Y_TAU, k]
-                    if breakage and sigma >= sigma_max[b]:
-                        _retire(b, BOND_TENSILE, step, sigma, tau, pos, i, a_i, nv, bond_state, event_step,
-                                event_sigma, event_tau, event_pos)
-                        bonded = False
-                    elif breakage and tau >= tau_max[b]:
-                        _retire(b, BOND_SHEAR, step, sigma, tau, pos, i, a_i, nv, bond_state, event_step,
-                                event_sigma, event_tau, event_pos)
-                        bonded = False
-            for d in range(3):  # the contact's loads, then the bond's
-                force[b, d] = (S[Y_CF + d, k] if touching else 0.0) + (S[Y_BF + d, k] if bonded else 0.0)
-                torque_i[b, d] = (S[Y_CTI + d, k] if touching else 0.0) + (S[Y_BTI + d, k] if bonded else 0.0)
-                torque_j[b, d] = (S[Y_CTJ + d, k] if touching else 0.0) + (S[Y_BTJ + d, k] if bonded else 0.0)
+                    cross_work[b] = work
+                for d in range(3):  # the contact's loads, then the bond's
+                    f = (S[Y_CF + d, k] if touching else 0.0) + (S[Y_BF + d, k] if bonded else 0.0)
+                    t_i = (S[Y_CTI + d, k] if touching else 0.0) + (S[Y_BTI + d, k] if bonded else 0.0)
+                    t_j = (S[Y_CTJ + d, k] if touching else 0.0) + (S[Y_BTJ + d, k] if bonded else 0.0)
+                    sum_force[i, d] -= f
+                    sum_torque[i, d] += t_i
+                    if own_j:
+                        sum_force[j, d] += f
+                        sum_torque[j, d] += t_j
+                    else:
+                        cross_force[b, d] = f
+                        cross_torque[b, d] = t_j
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -287,43 +341,113 @@ def _damp(alpha_n, alpha_t, load, nv, rate):
     return (c_n * nv[0] + c_t * r_t[0], c_n * nv[1] + c_t * r_t[1], c_n * nv[2] + c_t * r_t[2])
 
 
+# The damping pass runs in blocks too (the same scratch layout): per bond, rows of the gathered
+# inputs (an intact bond's normal, contact-point relative velocity, relative spin and centre
+# velocity, both bodies' loads, inverse masses and inertias), then the damping loads and work.
+D_NV, D_VREL, D_WREL, D_DV, D_FI, D_FJ, D_TI, D_TJ = range(0, 24, 3)
+D_IMI, D_IMJ, D_III, D_IIJ = range(24, 28)
+D_DF, D_DM, D_WORK = 28, 31, 34
+N_DAMP_ROWS = 35
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _gather_damping(b, k, S, force, torque, vel, omega, inv_mass, inv_inertia, bond_i, bond_j, state, normal,
+                    rel_vel):
+    """Column k: bond b's damping inputs; all zeros for a bond that is no longer intact (its
+    damping loads and work come out zero)."""
+    if state[b] != BOND_INTACT:
+        for row in range(D_DF):
+            S[row, k] = 0.0
+        return
+    i = bond_i[b]
+    j = bond_j[b]
+    for d in range(3):
+        S[D_NV + d, k] = normal[b, d]
+        S[D_VREL + d, k] = rel_vel[b, d]
+        S[D_WREL + d, k] = omega[j, d] - omega[i, d]
+        S[D_DV + d, k] = vel[j, d] - vel[i, d]
+        S[D_FI + d, k] = force[i, d]
+        S[D_FJ + d, k] = force[j, d]
+        S[D_TI + d, k] = torque[i, d]
+        S[D_TJ + d, k] = torque[j, d]
+    S[D_IMI, k] = inv_mass[i]
+    S[D_IMJ, k] = inv_mass[j]
+    S[D_III, k] = inv_inertia[i]
+    S[D_IIJ, k] = inv_inertia[j]
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _unbalanced(inv_a, inv_b, load_a, load_b):
+    """m* (L_b/m_b - L_a/m_a) with m* = 1/(1/m_a + 1/m_b): the pair's unbalanced relative load (0
+    when both bodies are driven)."""
+    s = inv_a + inv_b
+    m_star = 1.0 / s if s > 0.0 else 0.0
+    return (m_star * (load_b[0] * inv_b - load_a[0] * inv_a), m_star * (load_b[1] * inv_b - load_a[1] * inv_a),
+            m_star * (load_b[2] * inv_b - load_a[2] * inv_a))
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _damping_math(k, S, alpha_n, alpha_t, dt):
+    nv = col3(S, D_NV, k)
+    w_rel = col3(S, D_WREL, k)
+    f = _unbalanced(S[D_IMI, k], S[D_IMJ, k], col3(S, D_FI, k), col3(S, D_FJ, k))
+    t = _unbalanced(S[D_III, k], S[D_IIJ, k], col3(S, D_TI, k), col3(S, D_TJ, k))
+    df = _damp(alpha_n, alpha_t, f, nv, col3(S, D_VREL, k))
+    dm = _damp(alpha_n, alpha_t, t, nv, w_rel)
+    set3(S, D_DF, k, df)
+    set3(S, D_DM, k, dm)
+    S[D_WORK, k] = -dt * (dot(df, col3(S, D_DV, k)) + dot(dm, w_rel))
+
+
 @njit(cache=True, error_model="numpy", parallel=True)
-def bond_damping(force, torque, vel, omega, inv_mass, inv_inertia, bond_i, bond_j, state, normal, rel_vel,
-                 alpha_n, alpha_t, damp_force, damp_torque, damp_work, dt):
-    """Damping load on j of each intact bond from the pair's unbalanced relative load (MODEL.md 4).
+def bond_damping(force, torque, vel, omega, inv_mass, inv_inertia, B, alpha_n, alpha_t, dt):
+    """Damping loads of every intact bond from the pair's unbalanced relative load (MODEL.md 4),
+    summed chunk by chunk into B.sum_force/B.sum_torque (crossing bonds' loads on j: B.cross_force/
+    B.cross_torque), as bond_loads sums the bonds' own loads.
 
     f = m* (F_j/m_j - F_i/m_i) and t = I* (T_j/I_j - T_i/I_i) from the particles' total loads
     before damping: both vanish at equilibrium, so damping never biases a static result.
-    damp_work[b] accumulates the work the damping takes out of the pair (dt = 0: not counted); the
+    B.damp_work[b] accumulates the work the damping takes out of the pair (dt = 0: not counted); the
     damping loads act at the centres, so their power is against the centres' relative velocity.
     """
-    for b in prange(bond_i.shape[0]):
-        if state[b] != BOND_INTACT:
+    bond_i, bond_j, state, normal, rel_vel = B.i, B.j, B.state, B.normal, B.rel_vel
+    chunk_bonds, chunk_particles = B.chunk_bonds, B.chunk_particles
+    sum_force = B.sum_force
+    sum_torque = B.sum_torque
+    cross_force = B.cross_force
+    cross_torque = B.cross_torque
+    damp_work = B.damp_work
+    for c in prange(chunk_bonds.shape[0] - 1):
+        last = np.uint64(chunk_particles[c + 1])  # bonds with j >= last are crossing
+        for p in range(chunk_particles[c], chunk_particles[c + 1]):
             for d in range(3):
-                damp_force[b, d] = 0.0
-                damp_torque[b, d] = 0.0
-            continue
-        i = bond_i[b]
-        j = bond_j[b]
-        nv = (normal[b, 0], normal[b, 1], normal[b, 2])
-        sm = inv_mass[i] + inv_mass[j]
-        si = inv_inertia[i] + inv_inertia[j]
-        m_star = 1.0 / sm if sm > 0.0 else 0.0
-        i_star = 1.0 / si if si > 0.0 else 0.0
-        f = (m_star * (force[j, 0] * inv_mass[j] - force[i, 0] * inv_mass[i]),
-             m_star * (force[j, 1] * inv_mass[j] - force[i, 1] * inv_mass[i]),
-             m_star * (force[j, 2] * inv_mass[j] - force[i, 2] * inv_mass[i]))
-        t = (i_star * (torque[j, 0] * inv_inertia[j] - torque[i, 0] * inv_inertia[i]),
-             i_star * (torque[j, 1] * inv_inertia[j] - torque[i, 1] * inv_inertia[i]),
-             i_star * (torque[j, 2] * inv_inertia[j] - torque[i, 2] * inv_inertia[i]))
-        w_rel = (omega[j, 0] - omega[i, 0], omega[j, 1] - omega[i, 1], omega[j, 2] - omega[i, 2])
-        df = _damp(alpha_n, alpha_t, f, nv, (rel_vel[b, 0], rel_vel[b, 1], rel_vel[b, 2]))
-        dm = _damp(alpha_n, alpha_t, t, nv, w_rel)
-        for d in range(3):
-            damp_force[b, d] = df[d]
-            damp_torque[b, d] = dm[d]
-        dv = (vel[j, 0] - vel[i, 0], vel[j, 1] - vel[i, 1], vel[j, 2] - vel[i, 2])
-        damp_work[b] -= dt * (dot(df, dv) + dot(dm, w_rel))
+                sum_force[p, d] = 0.0
+                sum_torque[p, d] = 0.0
+        S = np.empty((N_DAMP_ROWS, STRIDE))  # STRIDE: see contacts.py
+        for lo in range(chunk_bonds[c], chunk_bonds[c + 1], BLOCK):
+            width = min(chunk_bonds[c + 1], lo + BLOCK) - lo
+            for k in range(width):
+                _gather_damping(np.uint64(lo + k), k, S, force, torque, vel, omega, inv_mass, inv_inertia, bond_i,
+                                bond_j, state, normal, rel_vel)
+            for k in range(width, BLOCK):  # a chunk's last block's spare columns: computed, never used
+                for row in range(D_DF):
+                    S[row, k] = 0.0
+            for k in range(BLOCK):
+                _damping_math(k, S, alpha_n, alpha_t, dt)
+            for k in range(width):
+                b = np.uint64(lo + k)
+                i = np.uint64(bond_i[b])
+                own_j = np.uint64(bond_j[b]) < last
+                for d in range(3):  # the loads on j; on i, minus them
+                    sum_force[i, d] -= S[D_DF + d, k]
+                    sum_torque[i, d] -= S[D_DM + d, k]
+                    if own_j:
+                        sum_force[bond_j[b], d] += S[D_DF + d, k]
+                        sum_torque[bond_j[b], d] += S[D_DM + d, k]
+                    else:
+                        cross_force[b, d] = S[D_DF + d, k]
+                        cross_torque[b, d] = S[D_DM + d, k]
+                damp_work[b] += S[D_WORK, k]
 
 
 @njit(cache=True, error_model="numpy")

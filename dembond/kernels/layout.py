@@ -18,14 +18,21 @@ Pairs = namedtuple("Pairs", [
     "row_start", "nbr", "rev_start", "rev_pair", "hist", "hist_normal", "force", "torque_i", "torque_j", "work", "table",
     "touching"])
 
-# Bonds sorted by (i, j): row_start/rev_start/rev_bond gather them per particle like the pairs.
+# Bonds sorted by (i, j), in chunks of consecutive particles (kernels/bonds.py bond_chunks): the
+# bonds of chunk c, bonds chunk_bonds[c] to chunk_bonds[c + 1], are those whose i lies in particles
+# chunk_particles[c] to chunk_particles[c + 1]. Each chunk sums its bonds' loads into sum_* for its
+# own particles, in bond order; a bond whose j lies in a later chunk ("crossing") leaves its loads
+# on j in cross_* instead, and j's gather adds them: they are the first cross_end[j] - rev_start[j]
+# entries of j's reverse rows (rev_start/rev_bond: the bonds with j as second body, sorted by i).
+# The bond pass fills sum_*/cross_* with the bonds' loads, the damping pass then with the damping's.
 Bonds = namedtuple("Bonds", [
-    "row_start", "rev_start", "rev_bond", "i", "j", "state", "fn", "fs", "mn", "mb", "normal", "radius", "kn",
-    "kt", "sigma_max", "tau_max", "reach", "force", "torque_i", "torque_j", "rel_vel",
-    "damp_force", "damp_torque", "event_step", "event_sigma", "event_tau", "event_pos", "damping", "damp_work",
-    "hist", "hist_normal", "contact_work"])
-# hist/hist_normal/contact_work: the bonded pair's own Hertz-Mindlin contact (the overlay), kept with
-# the bond so that bonded pairs never enter the contact search (unless FLAG_BONDED_IN_LIST).
+    "row_start", "rev_start", "rev_bond", "cross_end", "chunk_bonds", "chunk_particles", "i", "j", "state", "fn",
+    "fs", "mn", "mb", "normal", "radius", "kn", "kt", "sigma_max", "tau_max", "reach", "rel_vel", "sum_force",
+    "sum_torque", "sum_work", "cross_force", "cross_torque", "cross_work", "event_step", "event_sigma", "event_tau",
+    "event_pos", "damping", "damp_work", "hist", "hist_normal"])
+# hist/hist_normal: the bonded pair's own Hertz-Mindlin contact (the overlay), kept with the bond so
+# that bonded pairs never enter the contact search (unless FLAG_BONDED_IN_LIST); sum_work/cross_work
+# the work that contact took out this step.
 
 # Wall motion: `v` is the velocity (constant motion) or the servo axis; `amp` an oscillation
 # amplitude (oscillating or oscillating servo walls); `param` is (start, -, -) for constant

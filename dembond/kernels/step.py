@@ -149,28 +149,26 @@ def kick_drift(dt, half_skin, P, K):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _gather(i, row_start, rev_start, rev, force, torque_i, torque_j, sign_i, active, work, taken):
-    """Sum of per-pair loads on particle i: rows (i is the first body) get -force and sign_i*torque_i,
-    reverse rows (i is the second body) get +force and torque_j; pairs with active[p] False carry
-    no load and are skipped (an empty `active` means all are active). With a non-empty `work`,
-    the active pairs' work is added to `taken` in the same loops (one pass over the rows)."""
-    every = active.shape[0] == 0
+def _gather(i, row_start, rev_start, rev, force, torque_i, torque_j, touching, work, taken):
+    """Sum of the touching pairs' loads on particle i: rows (i is the first body) get -force and
+    torque_i, reverse rows (i is the second body) get +force and torque_j. With a non-empty
+    `work`, their work is added to `taken` in the same loops (one pass over the rows)."""
     ledger = work.shape[0] != 0
     fx = fy = fz = tx = ty = tz = 0.0
     for p in range(row_start[i], row_start[i + 1]):
-        if not (every or active[p]):
+        if not touching[p]:
             continue
         fx -= force[p, 0]
         fy -= force[p, 1]
         fz -= force[p, 2]
-        tx += sign_i * torque_i[p, 0]
-        ty += sign_i * torque_i[p, 1]
-        tz += sign_i * torque_i[p, 2]
+        tx += torque_i[p, 0]
+        ty += torque_i[p, 1]
+        tz += torque_i[p, 2]
         if ledger:
             taken += work[p]
     for q in range(rev_start[i], rev_start[i + 1]):
         p = rev[q]
-        if not (every or active[p]):
+        if not touching[p]:
             continue
         fx += force[p, 0]
         fy += force[p, 1]
@@ -180,6 +178,28 @@ def _gather(i, row_start, rev_start, rev, force, torque_i, torque_j, sign_i, act
         tz += torque_j[p, 2]
         if ledger:
             taken += work[p]
+    return fx, fy, fz, tx, ty, tz, taken
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _bond_sums(i, B, ledger, taken):
+    """Particle i's share of the last bond pass (bond_loads or bond_damping, kernels/bonds.py): its
+    chunk's sum plus the crossing bonds' loads on it; with `ledger`, the bond pass's contact work
+    is added to `taken`."""
+    fx, fy, fz = B.sum_force[i, 0], B.sum_force[i, 1], B.sum_force[i, 2]
+    tx, ty, tz = B.sum_torque[i, 0], B.sum_torque[i, 1], B.sum_torque[i, 2]
+    if ledger:
+        taken += B.sum_work[i]
+    for q in range(B.rev_start[i], B.cross_end[i]):
+        b = B.rev_bond[q]
+        fx += B.cross_force[b, 0]
+        fy += B.cross_force[b, 1]
+        fz += B.cross_force[b, 2]
+        tx += B.cross_torque[b, 0]
+        ty += B.cross_torque[b, 1]
+        tz += B.cross_torque[b, 2]
+        if ledger:
+            taken += B.cross_work[b]
     return fx, fy, fz, tx, ty, tz, taken
 
 
@@ -230,11 +250,9 @@ def gather_loads(dt, gravity, kick, finish, drift_next, half_skin, damp_t, damp_
     pos, vel, omega, force, torque, radius = P.pos, P.vel, P.omega, P.force, P.torque, P.radius
     mass, inv_mass, mat, driven, f_ext, t_ext, energy = P.mass, P.inv_mass, P.mat, P.driven, P.f_ext, P.t_ext, P.energy
     c_work, c_touching = C.work, C.touching
-    every = C.touching[:0]  # no mask: every bond is gathered
     no_work = C.work[:0]  # without the ledger: no work summed
     c_start, c_rev_start, c_rev, c_force, c_ti, c_tj = C.row_start, C.rev_start, C.rev_pair, C.force, C.torque_i, C.torque_j
-    b_start, b_rev_start, b_rev, b_force, b_ti, b_tj = B.row_start, B.rev_start, B.rev_bond, B.force, B.torque_i, B.torque_j
-    b_work = B.contact_work
+    bonded = B.sum_force.shape[0] != 0
     gravity_on = K.flags[FLAG_GRAVITY] != 0
     w_kind, w_pos, w_normal, w_radius, w_length, w_vel = W.kind, W.pos, W.normal, W.radius, W.length, W.vel
     w_table, w_hist, w_hist_normal, w_near = W.table, W.hist, W.hist_normal, W.near
@@ -251,10 +269,11 @@ def gather_loads(dt, gravity, kick, finish, drift_next, half_skin, damp_t, damp_
                 blk_wf[b, w, d] = 0.0
                 blk_wm[b, w, d] = 0.0
         for i in range(blocks[b], blocks[b + 1]):
-            fx, fy, fz, tx, ty, tz, taken = _gather(i, c_start, c_rev_start, c_rev, c_force, c_ti, c_tj, 1.0,
+            fx, fy, fz, tx, ty, tz, taken = _gather(i, c_start, c_rev_start, c_rev, c_force, c_ti, c_tj,
                                                     c_touching, c_work if ledger else no_work, 0.0)
-            bfx, bfy, bfz, btx, bty, btz, taken = _gather(i, b_start, b_rev_start, b_rev, b_force, b_ti, b_tj, 1.0,
-                                                          every, b_work if ledger else no_work, taken)
+            bfx = bfy = bfz = btx = bty = btz = 0.0
+            if bonded:
+                bfx, bfy, bfz, btx, bty, btz, taken = _bond_sums(i, B, ledger, taken)
             fx += f_ext[i, 0] + bfx
             fy += f_ext[i, 1] + bfy
             fz += f_ext[i, 2] + bfz
@@ -305,22 +324,20 @@ def finish_step(dt, half_skin, damp_t, damp_r, kick, drift_next, P, B, K):
     pos, vel, omega, force, torque, radius = P.pos, P.vel, P.omega, P.force, P.torque, P.radius
     inv_mass, inv_inertia, driven, drive_vel, x_ref = P.inv_mass, P.inv_inertia, P.driven, P.drive_vel, P.x_ref
     f_ext, t_ext, energy = P.f_ext, P.t_ext, P.energy
-    b_start, b_rev_start, b_rev, b_df, b_dt = B.row_start, B.rev_start, B.rev_bond, B.damp_force, B.damp_torque
     blocks, blk_max, diag = K.blocks, K.blk_max, K.diag
     spin = K.flags[FLAG_SPIN] != 0
-    every = np.zeros(0, np.bool_)  # no mask: every bond is gathered
-    no_work = np.zeros(0)
+    bonded = B.sum_force.shape[0] != 0
     for b in prange(blocks.shape[0] - 1):
         m = 0.0
         for i in range(blocks[b], blocks[b + 1]):
-            fx, fy, fz, tx, ty, tz, _ = _gather(i, b_start, b_rev_start, b_rev, b_df, b_dt, b_dt, -1.0, every,
-                                                no_work, 0.0)
-            force[i, 0] += fx
-            force[i, 1] += fy
-            force[i, 2] += fz
-            torque[i, 0] += tx
-            torque[i, 1] += ty
-            torque[i, 2] += tz
+            if bonded:
+                fx, fy, fz, tx, ty, tz, _ = _bond_sums(i, B, False, 0.0)
+                force[i, 0] += fx
+                force[i, 1] += fy
+                force[i, 2] += fz
+                torque[i, 0] += tx
+                torque[i, 1] += ty
+                torque[i, 2] += tz
             m = max(m, _finish_particle(i, dt, half_skin, damp_t, damp_r, kick, drift_next, spin, pos, vel, omega,
                                         force, torque, radius, inv_mass, inv_inertia, driven, drive_vel, x_ref,
                                         f_ext, t_ext, energy, diag))
@@ -365,9 +382,8 @@ def _loads(dt, step, gravity, damp_t, damp_r, half_skin, kick, drift_next, P, C,
         for w in range(W.force.shape[0]):
             W.work[w] -= dt * (W.force[w, 0] * W.vel[w, 0] + W.force[w, 1] * W.vel[w, 1] + W.force[w, 2] * W.vel[w, 2])
     if bond_damped:
-        bond_damping(P.force, P.torque, P.vel, P.omega, P.inv_mass, P.inv_inertia, B.i, B.j, B.state, B.normal,
-                     B.rel_vel, B.damping[0], B.damping[1], B.damp_force, B.damp_torque,
-                     B.damp_work, dt if kick else 0.0)
+        bond_damping(P.force, P.torque, P.vel, P.omega, P.inv_mass, P.inv_inertia, B, B.damping[0], B.damping[1],
+                     dt if kick else 0.0)
         finish_step(dt, half_skin, damp_t, damp_r, kick, drift_next, P, B, K)
 
 

@@ -1,19 +1,24 @@
-"""The blocked bond pass (kernels/bonds.py bond_loads) gives every bond the result it gets alone.
+"""The blocked, chunked bond passes (kernels/bonds.py bond_loads, bond_damping) give every bond the
+result it gets alone, and sum the loads in the order the layout promises.
 
-bond_loads gathers blocks of BLOCK bonds into one scratch array, computes them in vectorised loops
-and writes them back. A bond's result must not depend on the block it falls in, on its column, on
-its neighbours in the block or on the spare columns of the last block: evaluating each bond on its
-own (a one-bond bundle, a single partial block) must give the same numbers bit for bit. The scene
-is a crushed and sheared FCC block (63 spheres, 240 bonds: three full blocks and a partial one) with
-broken bonds, touching and separated bonded pairs, and, in the evaluated step, bonds that are lost,
-break in tension or break in shear.
+Both passes gather blocks of BLOCK bonds into one scratch array, compute them in vectorised loops
+and write them back; a bond's result must not depend on the block it falls in, on its column, on
+its neighbours in the block or on the spare columns of a chunk's last block. Each chunk sums its
+bonds' loads into its own particles in bond order and leaves a crossing bond's loads on j (j in a
+later chunk) per bond (kernels/layout.py Bonds). So: each bond evaluated on its own (a one-bond
+bundle, one chunk) gives the same per-bond results bit for bit, and its loads, summed in bond
+order within each chunk, give the batch's sums bit for bit. The scene is a crushed and sheared FCC
+block (63 spheres, 240 bonds, cut into 4 chunks for the test) with broken bonds, touching and
+separated bonded pairs, and, in the evaluated step, bonds that are lost, break in tension or break
+in shear.
 """
 
 import numpy as np
 
 from dembond.deck import load_deck
 from dembond.engine.setup import build_system
-from dembond.kernels.bonds import BLOCK, BOND_INTACT, BOND_LOST, BOND_SHEAR, BOND_TENSILE, bond_loads
+from dembond.kernels.bonds import (BLOCK, BOND_INTACT, BOND_LOST, BOND_SHEAR, BOND_TENSILE, bond_chunks,
+                                   bond_damping, bond_loads)
 from dembond.kernels.layout import FLAG_BONDED_IN_LIST
 
 DECK = """\
@@ -37,11 +42,12 @@ time: {end: 1.0e-5, dt: 2.0e-8}
 """
 
 PER_BOND = ("i", "j", "state", "fn", "fs", "mn", "mb", "normal", "radius", "kn", "kt", "sigma_max", "tau_max",
-            "reach", "force", "torque_i", "torque_j", "rel_vel", "damp_force", "damp_torque",
-            "event_step", "event_sigma", "event_tau", "event_pos", "damp_work", "hist", "hist_normal",
-            "contact_work")
-WRITTEN = ("state", "fn", "fs", "mn", "mb", "normal", "force", "torque_i", "torque_j", "rel_vel",
-           "event_step", "event_sigma", "event_tau", "event_pos", "hist", "hist_normal", "contact_work")
+            "reach", "rel_vel", "cross_force", "cross_torque", "cross_work", "event_step", "event_sigma",
+            "event_tau", "event_pos", "damp_work", "hist", "hist_normal")
+PER_PARTICLE = ("sum_force", "sum_torque", "sum_work")
+WRITTEN = ("state", "fn", "fs", "mn", "mb", "normal", "rel_vel", "event_step", "event_sigma", "event_tau",
+           "event_pos", "hist", "hist_normal")
+CHUNKS = 4
 
 
 def _crushed_block(tmp_path):
@@ -53,21 +59,75 @@ def _crushed_block(tmp_path):
     return system
 
 
-def _copy(bonds, take=slice(None)):
-    """The bundle with its per-bond arrays copied (only the bonds `take`)."""
-    return bonds._replace(**{name: getattr(bonds, name)[take].copy() for name in PER_BOND})
+def _chunked(system, bonds):
+    """The bundle cut into CHUNKS chunks, its arrays copied (the scene alone would be one chunk)."""
+    n = system.n
+    particles, first_bonds, cross_end = bond_chunks(n, bonds.row_start, bonds.rev_start, bonds.rev_bond, bonds.i,
+                                                    CHUNKS)
+    copied = {name: getattr(bonds, name).copy() for name in PER_BOND + PER_PARTICLE}
+    return bonds._replace(chunk_particles=particles, chunk_bonds=first_bonds, cross_end=cross_end, **copied)
 
 
-def _step(system, bonds):
+def _alone(system, bonds, b):
+    """Bond b alone: a one-bond bundle, one chunk over every particle (nothing crosses)."""
+    n = system.n
+    one = {name: getattr(bonds, name)[b:b + 1].copy() for name in PER_BOND}
+    fresh = {"sum_force": np.zeros((n, 3)), "sum_torque": np.zeros((n, 3)), "sum_work": np.zeros(n)}
+    return bonds._replace(chunk_particles=np.array([0, n]), chunk_bonds=np.array([0, 1]), **one, **fresh)
+
+
+def _bond_step(system, bonds):
     diag = np.array([0, -1, -1], np.int64)
     contacts = system.kernel_flags[FLAG_BONDED_IN_LIST] == 0
     bond_loads(system.dt, 601, True, contacts, True, system._particles, bonds, bonds.state, system.table, diag)
-    return diag
+
+
+def _damping_step(system, bonds):
+    P = system._particles
+    bond_damping(P.force, P.torque, P.vel, P.omega, P.inv_mass, P.inv_inertia, bonds, 0.7, 0.1, system.dt)
+
+
+def _per_bond_loads(system, alone):
+    """Each bond's loads from its one-bond run: force and torque on j, torque on i, work."""
+    force = np.array([one.sum_force[one.j[0]] for one in alone])
+    torque_j = np.array([one.sum_torque[one.j[0]] for one in alone])
+    torque_i = np.array([one.sum_torque[one.i[0]] for one in alone])
+    work = np.array([one.sum_work[one.i[0]] for one in alone])
+    return force, torque_i, torque_j, work
+
+
+def _assert_summed_as_laid_out(batch, force, torque_i, torque_j, work, with_work):
+    """The batch's sums equal the bonds' loads summed in bond order within each chunk, and each
+    crossing bond's loads on j sit in its cross_* entries."""
+    sums = {"sum_force": np.zeros_like(batch.sum_force), "sum_torque": np.zeros_like(batch.sum_torque),
+            "sum_work": np.zeros_like(batch.sum_work)}
+    crossing = 0
+    for c in range(CHUNKS):
+        last = batch.chunk_particles[c + 1]
+        for b in range(batch.chunk_bonds[c], batch.chunk_bonds[c + 1]):
+            i, j = batch.i[b], batch.j[b]
+            sums["sum_force"][i] -= force[b]
+            sums["sum_torque"][i] += torque_i[b]
+            sums["sum_work"][i] += work[b]
+            if j < last:
+                sums["sum_force"][j] += force[b]
+                sums["sum_torque"][j] += torque_j[b]
+                sums["sum_work"][j] += work[b]
+            else:
+                crossing += 1
+                np.testing.assert_array_equal(batch.cross_force[b], force[b])
+                np.testing.assert_array_equal(batch.cross_torque[b], torque_j[b])
+                if with_work:
+                    assert batch.cross_work[b] == work[b]
+    assert crossing > 0, "the chunks must leave crossing bonds"
+    assert crossing == np.sum(batch.cross_end - batch.rev_start[:-1]), "cross_end must count them"
+    for name in ("sum_force", "sum_torque") + (("sum_work",) if with_work else ()):
+        np.testing.assert_array_equal(getattr(batch, name), sums[name], err_msg=name)
 
 
 def test_each_bond_gets_the_result_it_gets_alone(tmp_path):
     system = _crushed_block(tmp_path)
-    bonds = _copy(system._bonds)
+    bonds = _chunked(system, system._bonds)
     m = bonds.i.shape[0]
     assert m > 3 * BLOCK and m % BLOCK != 0, "the scene must fill several blocks and leave a partial one"
     # make this step retire bonds in every way: lost (reach below the distance), tensile, shear
@@ -76,18 +136,40 @@ def test_each_bond_gets_the_result_it_gets_alone(tmp_path):
     bonds.sigma_max[intact[3::7]] = -1.0e12
     bonds.tau_max[intact[5::7]] = 0.0
 
-    batch = _copy(bonds)
-    _step(system, batch)
-    alone = [_copy(bonds, slice(b, b + 1)) for b in range(m)]
+    batch = _chunked(system, bonds)
+    _bond_step(system, batch)
+    alone = [_alone(system, bonds, b) for b in range(m)]
     for one in alone:
-        _step(system, one)
+        _bond_step(system, one)
 
     for name in WRITTEN:
         together = getattr(batch, name)
         separately = np.concatenate([getattr(one, name) for one in alone])
         np.testing.assert_array_equal(together, separately, err_msg=name)
+    force, torque_i, torque_j, work = _per_bond_loads(system, alone)
+    _assert_summed_as_laid_out(batch, force, torque_i, torque_j, work, with_work=True)
     states = set(batch.state[intact].tolist())
     assert {BOND_INTACT, BOND_LOST, BOND_TENSILE, BOND_SHEAR} <= states, states
     assert np.sum(bonds.state != BOND_INTACT) > 0, "the crushed block must hold broken bonds already"
-    touching = batch.contact_work != 0.0
+    touching = work != 0.0
     assert 0 < touching.sum() < m, "some bonded pairs must touch and some not"
+
+
+def test_each_bond_gets_the_damping_it_gets_alone(tmp_path):
+    system = _crushed_block(tmp_path)
+    bonds = _chunked(system, system._bonds)
+    assert np.sum(bonds.state != BOND_INTACT) > 0, "broken bonds must take no damping"
+    m = bonds.i.shape[0]
+
+    batch = _chunked(system, bonds)
+    _damping_step(system, batch)
+    alone = [_alone(system, bonds, b) for b in range(m)]
+    for one in alone:
+        _damping_step(system, one)
+
+    np.testing.assert_array_equal(batch.damp_work, np.concatenate([one.damp_work for one in alone]))
+    force, torque_i, torque_j, _ = _per_bond_loads(system, alone)
+    np.testing.assert_array_equal(torque_i, -torque_j)  # both damping loads act at the centres
+    broken = bonds.state != BOND_INTACT
+    assert np.all(force[broken] == 0.0) and np.any(force[~broken] != 0.0)
+    _assert_summed_as_laid_out(batch, force, torque_i, torque_j, np.zeros(m), with_work=False)
