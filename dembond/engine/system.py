@@ -9,9 +9,8 @@ from dataclasses import dataclass, field, fields
 import numba
 import numpy as np
 
-from ..kernels.bonds import bond_chunks
 from ..kernels.contacts import STATUS_OK, STATUS_REBUILD, STATUS_UNSTABLE
-from ..kernels.neighbors import build_half_list, carry_history, drop_listed, find_pairs, reverse_index
+from ..kernels.neighbors import build_half_list, carry_history, drop_listed, find_pairs, reverse_index, sum_chunks
 from ..kernels.layout import (FLAG_BONDED_IN_LIST, FLAG_EVERY_WALL, FLAG_FRICTION, N_FLAGS,
                               Bonds, Pairs, Particles, Walls, Work)
 from ..kernels.step import advance, make_blocks, near_walls, place_walls
@@ -175,10 +174,12 @@ class System:
         self._particles = Particles(self.pos, self.vel, self.omega, self.force, self.torque, self.radius,
                                     self.mass, self.inv_mass, self.inv_inertia, self.mat, self.driven,
                                     self.drive_vel, self.f_ext, self.t_ext, self.x_ref, self.energy)
-        self._pairs = Pairs(self.row_start, self.nbr, rev_start, rev_pair, self.hist, self.hist_normal,
-                            np.zeros((npair, 3)), np.zeros((npair, 3)), np.zeros((npair, 3)), np.zeros(npair),
-                            self.table, np.ones(npair, np.bool_))  # all "touching": the first pass zeroes those apart
-        chunk_particles, chunk_bonds, cross_end = bond_chunks(n, bond_start, bond_rev_start, bond_rev, self.bond_i)
+        pair_chunks = sum_chunks(n, self.row_start, rev_start, rev_pair)
+        self._pairs = Pairs(self.row_start, self.nbr, rev_start, rev_pair, pair_chunks[2], pair_chunks[1],
+                            pair_chunks[0], self.hist, self.hist_normal, np.zeros((n, 3)), np.zeros((n, 3)),
+                            np.zeros(n), np.zeros((npair, 3)), np.zeros((npair, 3)), np.zeros(npair), self.table,
+                            np.ones(npair, np.bool_))  # all "touching": the first pass clears those apart
+        chunk_particles, chunk_bonds, cross_end = sum_chunks(n, bond_start, bond_rev_start, bond_rev)
         summed = n if nbond else 0  # without bonds the gather skips the bond sums
         self._bonds = Bonds(bond_start, bond_rev_start, bond_rev, cross_end, chunk_bonds, chunk_particles,
                             self.bond_i, self.bond_j, self.bond_state, self.bond_fn, self.bond_fs, self.bond_mn,

@@ -22,30 +22,6 @@ BOND_TENSILE = 1
 BOND_SHEAR = 2
 BOND_LOST = 3
 
-# Particles per bond chunk, at least: a chunk's bonds whose j lies beyond it pay a per-bond store
-# and a gather; at 4096 they are a few per cent of an FCC block's. The chunk count is a power of
-# two so that it splits evenly over 2 or 4 threads.
-CHUNK_PARTICLES = 4096
-MAX_CHUNKS = 64
-
-
-def bond_chunks(n, row_start, rev_start, rev_bond, bond_i, count=0):
-    """(chunk_particles, chunk_bonds, cross_end) for n particles and bonds sorted by (i, j), in
-    `count` chunks (0: by CHUNK_PARTICLES). Fixed by n and the bonds alone, never by the thread
-    count: the sums' order must not change."""
-    if count == 0:
-        count = 1
-        while 2 * count * CHUNK_PARTICLES <= n and count < MAX_CHUNKS:
-            count *= 2
-    chunk_particles = np.linspace(0, n, count + 1).astype(np.int64)
-    chunk_bonds = row_start[chunk_particles]
-    owner = np.searchsorted(chunk_particles, np.arange(n), side="right") - 1  # chunk of each particle
-    first = bond_i[rev_bond]  # the i of each reverse row
-    rows_of = np.repeat(np.arange(n), np.diff(rev_start))
-    crossing = first < chunk_particles[owner[rows_of]]  # i in an earlier chunk than j
-    cross_end = rev_start[:-1] + np.bincount(rows_of[crossing], minlength=n)
-    return chunk_particles, chunk_bonds, cross_end.astype(np.int64)
-
 
 # Bonds are processed in blocks of BLOCK, like the touching pairs (contacts.py): gather each
 # bond's inputs into a column of one scratch array, compute every bond of the block in loops that

@@ -1,8 +1,8 @@
 """Sphere-sphere and sphere-wall contact loads (MODEL.md sections 2, 3 and 7).
 
-Pair loads are written per pair (race-free) and gathered per particle later; wall loads are
-computed per particle, with each block of particles summing its share of the wall reaction so the
-total is deterministic whatever the thread count.
+Pair loads are summed into the particles chunk by chunk (race-free, kernels/layout.py Pairs); wall
+loads are computed per particle, with each block of particles summing its share of the wall
+reaction so the total is deterministic whatever the thread count.
 """
 
 import math
@@ -40,16 +40,6 @@ def _work_taken(f_damp_n, nv, f_t, v_rel, roll_a, w_a, roll_b, w_b, dt):
              + roll_a[0] * w_a[0] + roll_a[1] * w_a[1] + roll_a[2] * w_a[2]
              + roll_b[0] * w_b[0] + roll_b[1] * w_b[1] + roll_b[2] * w_b[2])
     return -power * dt
-
-
-@njit(cache=True, error_model="numpy", inline="always")
-def no_contact(p, hist, out_force, out_ti, out_tj, out_work):
-    for d in range(3):
-        hist[p, d] = 0.0
-        out_force[p, d] = 0.0
-        out_ti[p, d] = 0.0
-        out_tj[p, d] = 0.0
-    out_work[p] = 0.0
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -104,9 +94,6 @@ BLOCK = 64
 # column (the gather and the write-back go column by column) would all fall in 8 of the 64 sets of
 # a 32 KB 8-way L1 and evict each other (measured: 5-10% of the pass).
 STRIDE = BLOCK + 8
-# A thread takes ROWS particles' rows of the list at a time, filling blocks from them in pair
-# order: one scratch array per ROWS rows, and the last block of each is the only partial one.
-ROWS = 256
 # input rows (the first N_INPUT_ROWS of a bond block too: kernels/bonds.py)
 X_DX, X_VI, X_VJ, X_WI, X_WJ, X_HIST, X_HIST_NORMAL = 0, 3, 6, 9, 12, 15, 18
 X_RI, X_RJ, X_INV_MI, X_INV_MJ, X_ESTAR, X_GSTAR, X_BETA, X_MU_S, X_MU_R = range(21, 30)
@@ -193,22 +180,30 @@ def _block_contact(k, S, dt):
 
 
 @njit(cache=True, error_model="numpy", parallel=True)
-def pair_loads(pos, vel, omega, radius, inv_mass, mat, row_start, nbr, hist, hist_normal,
-               table, dt, pair_force, pair_torque_i, pair_torque_j, pair_work, touching, diag):
-    """Hertz-Mindlin loads of every listed pair (contact_math for the touching ones, no_contact for
-    those that came apart), bit for bit as a pair-by-pair loop gives them (the same arithmetic in
-    the same order).
+def pair_loads(pos, vel, omega, radius, inv_mass, mat, row_start, nbr, chunk_particles, chunk_pairs, hist,
+               hist_normal, table, dt, sum_force, sum_torque, sum_work, cross_force, cross_torque, cross_work,
+               touching, diag):
+    """Hertz-Mindlin loads of every listed pair (contact_math for the touching ones), bit for bit
+    as a pair-by-pair loop gives them (the same arithmetic in the same order), summed chunk by
+    chunk as the bonds' are (kernels/layout.py Pairs): sum_force/sum_torque/sum_work of each
+    particle get its touching pairs' loads in pair order (the force on j is F, on i -F), and a
+    crossing pair's loads on j go to cross_force/cross_torque/cross_work.
 
-    touching[p] says whether pair p touches; a pair that stays apart writes nothing (its loads
-    and spring are already zero), and gather_loads skips it."""
-    n = pos.shape[0]
-    for c in prange((n + ROWS - 1) // ROWS):
+    touching[p] says whether pair p touches; a pair that came apart drops its spring, and its
+    cross_* entries are skipped by gather_loads."""
+    for c in prange(chunk_pairs.shape[0] - 1):
+        last = np.uint64(chunk_particles[c + 1])  # pairs with j >= last are crossing
+        for i in range(chunk_particles[c], chunk_particles[c + 1]):
+            sum_work[i] = 0.0
+            for d in range(3):
+                sum_force[i, d] = 0.0
+                sum_torque[i, d] = 0.0
         S = np.empty((N_ROWS, STRIDE))
         col_i = np.empty(BLOCK, np.uint64)  # particle i and pair p of each column
         col_p = np.empty(BLOCK, np.uint64)
-        i = c * ROWS
-        p = row_start[i]
-        end = row_start[min(n, i + ROWS)]
+        i = chunk_particles[c]
+        p = chunk_pairs[c]
+        end = chunk_pairs[c + 1]
         while p < end:
             # the next block: the touching pairs among the next listed ones, in pair order
             width = 0
@@ -230,7 +225,8 @@ def pair_loads(pos, vel, omega, radius, inv_mass, mat, row_start, nbr, hist, his
                     col_p[k] = up
                     width += 1
                 elif touching[up]:
-                    no_contact(up, hist, pair_force, pair_torque_i, pair_torque_j, pair_work)
+                    for d in range(3):
+                        hist[up, d] = 0.0
                     touching[up] = False
                 p += 1
             for k in range(width, BLOCK):  # the chunk's last block's spare columns: computed, never used
@@ -244,15 +240,27 @@ def pair_loads(pos, vel, omega, radius, inv_mass, mat, row_start, nbr, hist, his
                 _block_contact(k, S, dt)
             for k in range(width):
                 q = col_p[k]
+                ci = col_i[k]
+                j = np.uint64(nbr[q])
+                own_j = j < last
                 touching[q] = True
-                check_overlap(col_i[k], nbr[q], S[Y_DELTA, k], S[X_RI, k], S[X_RJ, k], diag)
+                check_overlap(ci, j, S[Y_DELTA, k], S[X_RI, k], S[X_RJ, k], diag)
                 for d in range(3):
                     hist[q, d] = S[Y_HIST + d, k]
                     hist_normal[q, d] = S[Y_NV + d, k]
-                    pair_force[q, d] = S[Y_FORCE + d, k]
-                    pair_torque_i[q, d] = S[Y_TI + d, k]
-                    pair_torque_j[q, d] = S[Y_TJ + d, k]
-                pair_work[q] = S[Y_WORK, k]
+                    sum_force[ci, d] -= S[Y_FORCE + d, k]
+                    sum_torque[ci, d] += S[Y_TI + d, k]
+                    if own_j:
+                        sum_force[j, d] += S[Y_FORCE + d, k]
+                        sum_torque[j, d] += S[Y_TJ + d, k]
+                    else:
+                        cross_force[q, d] = S[Y_FORCE + d, k]
+                        cross_torque[q, d] = S[Y_TJ + d, k]
+                sum_work[ci] += S[Y_WORK, k]
+                if own_j:
+                    sum_work[j] += S[Y_WORK, k]
+                else:
+                    cross_work[q] = S[Y_WORK, k]
 
 
 @njit(cache=True, error_model="numpy", inline="always")

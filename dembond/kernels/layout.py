@@ -13,12 +13,15 @@ Particles = namedtuple("Particles", [
 # (damping, tangential force, rolling), by particle damping, and work done by drives and by loads.
 ENERGY_CONTACT, ENERGY_PARTICLE_DAMPING, ENERGY_DRIVE, ENERGY_LOAD = range(4)
 
-# Contact pairs: the Verlet half list (CSR), its reverse index, histories and per-pair loads.
+# Contact pairs: the Verlet half list (CSR, rows by i, j > i), its reverse index and histories; the
+# loads summed chunk by chunk like the bonds' (below: chunk_pairs and cross_* as chunk_bonds and
+# cross_*); touching[p]: pair p touched at its last evaluation (cross_* of the others are stale).
 Pairs = namedtuple("Pairs", [
-    "row_start", "nbr", "rev_start", "rev_pair", "hist", "hist_normal", "force", "torque_i", "torque_j", "work", "table",
+    "row_start", "nbr", "rev_start", "rev_pair", "cross_end", "chunk_pairs", "chunk_particles", "hist",
+    "hist_normal", "sum_force", "sum_torque", "sum_work", "cross_force", "cross_torque", "cross_work", "table",
     "touching"])
 
-# Bonds sorted by (i, j), in chunks of consecutive particles (kernels/bonds.py bond_chunks): the
+# Bonds sorted by (i, j), in chunks of consecutive particles (kernels/neighbors.py sum_chunks): the
 # bonds of chunk c, bonds chunk_bonds[c] to chunk_bonds[c + 1], are those whose i lies in particles
 # chunk_particles[c] to chunk_particles[c + 1]. Each chunk sums its bonds' loads into sum_* for its
 # own particles, in bond order; a bond whose j lies in a later chunk ("crossing") leaves its loads

@@ -118,6 +118,34 @@ def build_half_list(pos, radius, skin):
     return row_start, nbr
 
 
+# Particles per summing chunk, at least: the pairs or bonds of a chunk whose j lies beyond it pay a
+# per-pair store and a gather; at 4096 they are a few per cent in an FCC block or a settled bed. The
+# count is a power of two so that it splits evenly over 2 or 4 threads.
+CHUNK_PARTICLES = 4096
+MAX_CHUNKS = 64
+
+
+def sum_chunks(n, row_start, rev_start, rev, count=0):
+    """(chunk_particles, chunk_rows, cross_end) of a CSR half list (pairs or bonds, rows by i, j > i)
+    cut into `count` chunks of consecutive particles (0: by CHUNK_PARTICLES): chunk c holds the
+    particles chunk_particles[c] to chunk_particles[c + 1] - 1 and their rows, entries chunk_rows[c]
+    to chunk_rows[c + 1] - 1; cross_end[j] ends j's reverse rows (from rev_start[j]) whose i lies in
+    an earlier chunk. Fixed by n and the list alone, never by the thread count (kernels/layout.py)."""
+    if count == 0:
+        count = 1
+        while 2 * count * CHUNK_PARTICLES <= n and count < MAX_CHUNKS:
+            count *= 2
+    chunk_particles = np.linspace(0, n, count + 1).astype(np.int64)
+    chunk_rows = row_start[chunk_particles]
+    particles = np.arange(n)
+    chunk_of = np.searchsorted(chunk_particles, particles, side="right") - 1
+    first = np.repeat(particles, np.diff(row_start))[rev]  # the i of each reverse row
+    second = np.repeat(particles, np.diff(rev_start))  # its j
+    crossing = first < chunk_particles[chunk_of[second]]
+    cross_end = rev_start[:-1] + np.bincount(second[crossing], minlength=n)
+    return chunk_particles, chunk_rows, cross_end.astype(np.int64)
+
+
 @njit(cache=True)
 def reverse_index(n, row_start, nbr):
     """Pairs grouped by their j side: rev_start[N+1], rev_pair[P] (pair ids, increasing i)."""

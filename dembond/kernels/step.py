@@ -149,57 +149,28 @@ def kick_drift(dt, half_skin, P, K):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _gather(i, row_start, rev_start, rev, force, torque_i, torque_j, touching, work, taken):
-    """Sum of the touching pairs' loads on particle i: rows (i is the first body) get -force and
-    torque_i, reverse rows (i is the second body) get +force and torque_j. With a non-empty
-    `work`, their work is added to `taken` in the same loops (one pass over the rows)."""
-    ledger = work.shape[0] != 0
-    fx = fy = fz = tx = ty = tz = 0.0
-    for p in range(row_start[i], row_start[i + 1]):
-        if not touching[p]:
-            continue
-        fx -= force[p, 0]
-        fy -= force[p, 1]
-        fz -= force[p, 2]
-        tx += torque_i[p, 0]
-        ty += torque_i[p, 1]
-        tz += torque_i[p, 2]
-        if ledger:
-            taken += work[p]
-    for q in range(rev_start[i], rev_start[i + 1]):
-        p = rev[q]
-        if not touching[p]:
-            continue
-        fx += force[p, 0]
-        fy += force[p, 1]
-        fz += force[p, 2]
-        tx += torque_j[p, 0]
-        ty += torque_j[p, 1]
-        tz += torque_j[p, 2]
-        if ledger:
-            taken += work[p]
-    return fx, fy, fz, tx, ty, tz, taken
-
-
-@njit(cache=True, error_model="numpy", inline="always")
-def _bond_sums(i, B, ledger, taken):
-    """Particle i's share of the last bond pass (bond_loads or bond_damping, kernels/bonds.py): its
-    chunk's sum plus the crossing bonds' loads on it; with `ledger`, the bond pass's contact work
-    is added to `taken`."""
-    fx, fy, fz = B.sum_force[i, 0], B.sum_force[i, 1], B.sum_force[i, 2]
-    tx, ty, tz = B.sum_torque[i, 0], B.sum_torque[i, 1], B.sum_torque[i, 2]
+def _chunk_sums(i, sum_force, sum_torque, sum_work, rev_start, cross_end, rev, cross_force, cross_torque,
+                cross_work, active, ledger, taken):
+    """Particle i's loads from a chunked pass (pairs or bonds, kernels/layout.py): its chunk's sums
+    plus the crossing entries on it (those with active[p] False skipped; an empty `active`: all
+    count). With `ledger`, the pass's work is added to `taken`."""
+    every = active.shape[0] == 0
+    fx, fy, fz = sum_force[i, 0], sum_force[i, 1], sum_force[i, 2]
+    tx, ty, tz = sum_torque[i, 0], sum_torque[i, 1], sum_torque[i, 2]
     if ledger:
-        taken += B.sum_work[i]
-    for q in range(B.rev_start[i], B.cross_end[i]):
-        b = B.rev_bond[q]
-        fx += B.cross_force[b, 0]
-        fy += B.cross_force[b, 1]
-        fz += B.cross_force[b, 2]
-        tx += B.cross_torque[b, 0]
-        ty += B.cross_torque[b, 1]
-        tz += B.cross_torque[b, 2]
+        taken += sum_work[i]
+    for q in range(rev_start[i], cross_end[i]):
+        p = rev[q]
+        if not (every or active[p]):
+            continue
+        fx += cross_force[p, 0]
+        fy += cross_force[p, 1]
+        fz += cross_force[p, 2]
+        tx += cross_torque[p, 0]
+        ty += cross_torque[p, 1]
+        tz += cross_torque[p, 2]
         if ledger:
-            taken += B.cross_work[b]
+            taken += cross_work[p]
     return fx, fy, fz, tx, ty, tz, taken
 
 
@@ -249,10 +220,14 @@ def gather_loads(dt, gravity, kick, finish, drift_next, half_skin, damp_t, damp_
     also finished here as finish_step would: one pass over the particles instead of two."""
     pos, vel, omega, force, torque, radius = P.pos, P.vel, P.omega, P.force, P.torque, P.radius
     mass, inv_mass, mat, driven, f_ext, t_ext, energy = P.mass, P.inv_mass, P.mat, P.driven, P.f_ext, P.t_ext, P.energy
-    c_work, c_touching = C.work, C.touching
-    no_work = C.work[:0]  # without the ledger: no work summed
-    c_start, c_rev_start, c_rev, c_force, c_ti, c_tj = C.row_start, C.rev_start, C.rev_pair, C.force, C.torque_i, C.torque_j
-    bonded = B.sum_force.shape[0] != 0
+    c_sum_f, c_sum_t, c_sum_w, c_rev_start, c_cross_end, c_rev = (C.sum_force, C.sum_torque, C.sum_work, C.rev_start,
+                                                                  C.cross_end, C.rev_pair)
+    c_cross_f, c_cross_t, c_cross_w, c_touching = C.cross_force, C.cross_torque, C.cross_work, C.touching
+    b_sum_f, b_sum_t, b_sum_w, b_rev_start, b_cross_end, b_rev = (B.sum_force, B.sum_torque, B.sum_work, B.rev_start,
+                                                                  B.cross_end, B.rev_bond)
+    b_cross_f, b_cross_t, b_cross_w = B.cross_force, B.cross_torque, B.cross_work
+    every = C.touching[:0]  # no mask: every bond counts (a broken one's loads are zeros)
+    bonded = b_sum_f.shape[0] != 0
     gravity_on = K.flags[FLAG_GRAVITY] != 0
     w_kind, w_pos, w_normal, w_radius, w_length, w_vel = W.kind, W.pos, W.normal, W.radius, W.length, W.vel
     w_table, w_hist, w_hist_normal, w_near = W.table, W.hist, W.hist_normal, W.near
@@ -269,11 +244,13 @@ def gather_loads(dt, gravity, kick, finish, drift_next, half_skin, damp_t, damp_
                 blk_wf[b, w, d] = 0.0
                 blk_wm[b, w, d] = 0.0
         for i in range(blocks[b], blocks[b + 1]):
-            fx, fy, fz, tx, ty, tz, taken = _gather(i, c_start, c_rev_start, c_rev, c_force, c_ti, c_tj,
-                                                    c_touching, c_work if ledger else no_work, 0.0)
+            fx, fy, fz, tx, ty, tz, taken = _chunk_sums(i, c_sum_f, c_sum_t, c_sum_w, c_rev_start, c_cross_end, c_rev,
+                                                        c_cross_f, c_cross_t, c_cross_w, c_touching, ledger, 0.0)
             bfx = bfy = bfz = btx = bty = btz = 0.0
             if bonded:
-                bfx, bfy, bfz, btx, bty, btz, taken = _bond_sums(i, B, ledger, taken)
+                bfx, bfy, bfz, btx, bty, btz, taken = _chunk_sums(i, b_sum_f, b_sum_t, b_sum_w, b_rev_start, b_cross_end,
+                                                                  b_rev, b_cross_f, b_cross_t, b_cross_w, every, ledger,
+                                                                  taken)
             fx += f_ext[i, 0] + bfx
             fy += f_ext[i, 1] + bfy
             fz += f_ext[i, 2] + bfz
@@ -326,12 +303,16 @@ def finish_step(dt, half_skin, damp_t, damp_r, kick, drift_next, P, B, K):
     f_ext, t_ext, energy = P.f_ext, P.t_ext, P.energy
     blocks, blk_max, diag = K.blocks, K.blk_max, K.diag
     spin = K.flags[FLAG_SPIN] != 0
-    bonded = B.sum_force.shape[0] != 0
+    b_sum_f, b_sum_t, b_rev_start, b_cross_end, b_rev = B.sum_force, B.sum_torque, B.rev_start, B.cross_end, B.rev_bond
+    b_cross_f, b_cross_t, no_work = B.cross_force, B.cross_torque, B.cross_work[:0]
+    every = np.zeros(0, np.bool_)  # no mask: every bond counts (a broken one's damping is zero)
+    bonded = b_sum_f.shape[0] != 0
     for b in prange(blocks.shape[0] - 1):
         m = 0.0
         for i in range(blocks[b], blocks[b + 1]):
             if bonded:
-                fx, fy, fz, tx, ty, tz, _ = _bond_sums(i, B, False, 0.0)
+                fx, fy, fz, tx, ty, tz, _ = _chunk_sums(i, b_sum_f, b_sum_t, no_work, b_rev_start, b_cross_end, b_rev,
+                                                        b_cross_f, b_cross_t, no_work, every, False, 0.0)
                 force[i, 0] += fx
                 force[i, 1] += fy
                 force[i, 2] += fz
@@ -369,8 +350,9 @@ def _status(half_skin, K):
 @njit(cache=True, error_model="numpy")
 def _loads(dt, step, gravity, damp_t, damp_r, half_skin, kick, drift_next, P, C, B, W, K):
     """Loads at the current positions (half-step velocities), damping, and the kicks."""
-    pair_loads(P.pos, P.vel, P.omega, P.radius, P.inv_mass, P.mat, C.row_start, C.nbr, C.hist, C.hist_normal,
-               C.table, dt, C.force, C.torque_i, C.torque_j, C.work, C.touching, K.diag)
+    pair_loads(P.pos, P.vel, P.omega, P.radius, P.inv_mass, P.mat, C.row_start, C.nbr, C.chunk_particles,
+               C.chunk_pairs, C.hist, C.hist_normal, C.table, dt, C.sum_force, C.sum_torque, C.sum_work,
+               C.cross_force, C.cross_torque, C.cross_work, C.touching, K.diag)
     if B.i.shape[0] > 0:  # the start of a run (no kick) sees the bonded pairs' contacts only
         bond_loads(dt, step, kick, K.flags[FLAG_BONDED_IN_LIST] == 0, K.flags[FLAG_BREAKAGE] != 0, P, B, B.state, C.table,
                    K.diag)

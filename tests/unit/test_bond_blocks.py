@@ -17,9 +17,9 @@ import numpy as np
 
 from dembond.deck import load_deck
 from dembond.engine.setup import build_system
-from dembond.kernels.bonds import (BLOCK, BOND_INTACT, BOND_LOST, BOND_SHEAR, BOND_TENSILE, bond_chunks,
-                                   bond_damping, bond_loads)
+from dembond.kernels.bonds import BLOCK, BOND_INTACT, BOND_LOST, BOND_SHEAR, BOND_TENSILE, bond_damping, bond_loads
 from dembond.kernels.layout import FLAG_BONDED_IN_LIST
+from dembond.kernels.neighbors import sum_chunks
 
 DECK = """\
 name: block
@@ -62,8 +62,7 @@ def _crushed_block(tmp_path):
 def _chunked(system, bonds):
     """The bundle cut into CHUNKS chunks, its arrays copied (the scene alone would be one chunk)."""
     n = system.n
-    particles, first_bonds, cross_end = bond_chunks(n, bonds.row_start, bonds.rev_start, bonds.rev_bond, bonds.i,
-                                                    CHUNKS)
+    particles, first_bonds, cross_end = sum_chunks(n, bonds.row_start, bonds.rev_start, bonds.rev_bond, CHUNKS)
     copied = {name: getattr(bonds, name).copy() for name in PER_BOND + PER_PARTICLE}
     return bonds._replace(chunk_particles=particles, chunk_bonds=first_bonds, cross_end=cross_end, **copied)
 

@@ -316,11 +316,16 @@ def test_pair_loads_against_reference(seed):
     npair = len(sc["pairs"])
     hist = sc["hist"].copy()
     hist_normal = sc["hist_normal"].copy()
-    pf, pti, ptj = np.full((npair, 3), np.nan), np.full((npair, 3), np.nan), np.full((npair, 3), np.nan)
+    n = len(sc["pos"])
+    # every particle its own chunk: every pair crosses, so each pair's loads on j stay per pair and
+    # the particles' sums hold only their loads as the pair's first body
+    pf, ptj = np.full((npair, 3), np.nan), np.full((npair, 3), np.nan)
+    sum_f, sum_t = np.full((n, 3), np.nan), np.full((n, 3), np.nan)
+    touching = np.ones(npair, np.bool_)  # all touched last step: the ones now apart must be cleared
     diag = np.array([0, -1, -1], np.int64)
     pair_loads(sc["pos"], sc["vel"], sc["omega"], sc["radius"], sc["inv_mass"], sc["mat"], sc["row_start"],
-               sc["nbr"], hist, hist_normal, table, sc["dt"], pf, pti, ptj, np.zeros(npair),
-               np.ones(npair, np.bool_), diag)  # all touched last step: the ones now apart must be zeroed
+               sc["nbr"], np.arange(n + 1), sc["row_start"], hist, hist_normal, table, sc["dt"], sum_f, sum_t,
+               np.zeros(n), pf, ptj, np.zeros(npair), touching, diag)
     assert list(diag) == [0, -1, -1]
 
     want = {k: np.zeros((npair, 3)) for k in ("f", "ti", "tj", "s", "n")}
@@ -352,11 +357,19 @@ def test_pair_loads_against_reference(seed):
         seen["rolling"] += c["mu_r"] != 0.0
     assert all(v >= 2 for v in seen.values()), seen
 
-    assert_rows_close(pf, want["f"], 1e-12, what="pair_force (on j)")
-    assert_rows_close(pti, want["ti"], 1e-12, what="pair_torque_i")
-    assert_rows_close(ptj, want["tj"], 1e-12, what="pair_torque_j")
-    assert_rows_close(hist, want["s"], 1e-12, s_scale, what="tangential history")
     rows = np.array(touching_rows)
+    assert touching.tolist() == [p in touching_rows for p in range(npair)]
+    assert_rows_close(pf[rows], want["f"][rows], 1e-12, what="pair force (on j)")
+    assert_rows_close(ptj[rows], want["tj"][rows], 1e-12, what="pair torque on j")
+    first = np.repeat(np.arange(n), np.diff(sc["row_start"]))  # each pair's i
+    want_sum_f, want_sum_t, scale_f, scale_t = (np.zeros((n, 3)) for _ in range(4))
+    np.add.at(want_sum_f, first, -want["f"])
+    np.add.at(want_sum_t, first, want["ti"])
+    np.add.at(scale_f, first, np.linalg.norm(want["f"], axis=1)[:, None])
+    np.add.at(scale_t, first, np.linalg.norm(want["ti"], axis=1)[:, None])
+    assert_rows_close(sum_f, want_sum_f, 1e-12, scale_f[:, 0], what="pair forces summed on i")
+    assert_rows_close(sum_t, want_sum_t, 1e-12, scale_t[:, 0], what="pair torques summed on i")
+    assert_rows_close(hist, want["s"], 1e-12, s_scale, what="tangential history")
     assert_rows_close(hist_normal[rows], want["n"][rows], 1e-14, what="history normal")
     # the tangential history lies in the current contact plane
     assert np.all(np.abs(np.einsum("pd,pd->p", hist[rows], want["n"][rows]))
@@ -386,9 +399,12 @@ def test_pair_loads_rotation_is_objective():
     n_old = ref.rotation_matrix(unit(spin), -np.linalg.norm(spin) * dt) @ nv
     s_old = ref.rotation_matrix(unit(spin), -np.linalg.norm(spin) * dt) @ s0
     hist, hist_normal = s_old[None, :].copy(), n_old[None, :].copy()
-    out = [np.zeros((1, 3)) for _ in range(3)]
-    pair_loads(pos, vel, omega, radius, inv_mass, mat, np.array([0, 1, 1], np.int64), np.array([1], np.int64),
-               hist, hist_normal, table, dt, *out, np.zeros(1), np.zeros(1, np.bool_), np.array([0, -1, -1], np.int64))
+    sums = (np.zeros((2, 3)), np.zeros((2, 3)), np.zeros(2))
+    crossing = (np.zeros((1, 3)), np.zeros((1, 3)), np.zeros(1))
+    row_start = np.array([0, 1, 1], np.int64)
+    pair_loads(pos, vel, omega, radius, inv_mass, mat, row_start, np.array([1], np.int64), np.array([0, 2]),
+               row_start[[0, 2]], hist, hist_normal, table, dt, *sums, *crossing, np.zeros(1, np.bool_),
+               np.array([0, -1, -1], np.int64))
     # a rigid rotation has v_rel = 0 at the contact point, so the spring is just carried: it must equal
     # s0 (the rotation across n is exact, the spin about n is the mean spin); up to O(dt^2) of the split
     # rotation, which is ~ (|spin| dt)^2 relative

@@ -1,14 +1,17 @@
 """The blocked contact pass (kernels/contacts.py pair_loads) gives every listed pair the result the
-per-pair path (touching_loads below, no_contact) gives it alone.
+per-pair path (touching_loads below) gives it alone, summed in the order the layout promises.
 
 pair_loads gathers the touching pairs into blocks of BLOCK columns of one scratch array, computes
-them in vectorised loops and writes them back. A pair's result must not depend on the block it falls
-in, on its column, on the other pairs of the block or on the spare columns of a partial block: the
-list evaluated pair by pair, in list order, must give the same numbers bit for bit, whatever the
-thread count. The scene is a jittered cubic packing of two materials (frictional with rolling
-resistance, frictionless between the two) with listed pairs apart (some touching last step, to be
-zeroed), new and old contacts, sliding and sticking springs, driven particles, spins fast enough for
-carry angles past cos_sin's series, and one pair overlapping too far (diag).
+them in vectorised loops and sums their loads into the particles chunk by chunk (a crossing pair's
+loads on j, j in a later chunk, stay per pair: kernels/layout.py Pairs). A pair's result must not
+depend on the block it falls in, on its column, on the other pairs of the block or on the spare
+columns of a partial block: the list evaluated pair by pair, in list order, then summed in pair
+order within each chunk, must give the same numbers bit for bit, whatever the thread count, for
+a layout of a few chunks and for one where every pair crosses. The scene is a jittered cubic
+packing of two materials (frictional with rolling resistance, frictionless between the two) with
+listed pairs apart (some touching last step, to be cleared), new and old contacts, sliding and
+sticking springs, driven particles, spins fast enough for carry angles past cos_sin's series, and
+one pair overlapping too far (diag).
 """
 
 import math
@@ -19,10 +22,10 @@ import pytest
 from numba import njit
 
 from dembond.engine.materials import interaction_tables
-from dembond.kernels.contacts import BLOCK, ROWS, check_overlap, contact_math, no_contact, pair_loads
+from dembond.kernels.contacts import BLOCK, check_overlap, contact_math, pair_loads
 from dembond.kernels.hertz import COL_BETA, COL_ESTAR, COL_GSTAR, COL_MU_R, COL_MU_S
 from dembond.kernels.vector import cos_sin
-from dembond.kernels.neighbors import build_half_list
+from dembond.kernels.neighbors import build_half_list, reverse_index, sum_chunks
 
 MATERIALS = [
     dict(name="glass", density=2500.0, youngs_modulus=7.0e10, poisson_ratio=0.22),
@@ -35,7 +38,18 @@ LAWS = {
 }
 SPACING = 1.0e-3
 DT = 1.0e-7
-OUTPUTS = ("hist", "hist_normal", "force", "torque_i", "torque_j", "work", "touching", "diag")
+OUTPUTS = ("hist", "hist_normal", "touching", "diag")
+CHUNKS = 4
+
+
+@njit(error_model="numpy", inline="always")
+def no_contact(p, hist, out_force, out_ti, out_tj, out_work):
+    for d in range(3):
+        hist[p, d] = 0.0
+        out_force[p, d] = 0.0
+        out_ti[p, d] = 0.0
+        out_tj[p, d] = 0.0
+    out_work[p] = 0.0
 
 
 @njit(error_model="numpy", inline="always")
@@ -125,26 +139,74 @@ def packing(shape, seed, deep):
     return state
 
 
-def run(kernel, state):
-    """kernel on a copy of the state: the arrays it writes."""
+def by_pairs(state):
+    """The per-pair path on a copy of the state: the arrays it writes, per pair."""
     s = {k: v.copy() if isinstance(v, np.ndarray) else v for k, v in state.items()}
-    kernel(s["pos"], s["vel"], s["omega"], s["radius"], s["inv_mass"], s["mat"], s["row_start"], s["nbr"],
-           s["hist"], s["hist_normal"], s["table"], s["dt"], s["force"], s["torque_i"], s["torque_j"], s["work"],
-           s["touching"], s["diag"])
-    return {k: s[k] for k in OUTPUTS}
+    pair_by_pair(s["pos"], s["vel"], s["omega"], s["radius"], s["inv_mass"], s["mat"], s["row_start"], s["nbr"],
+                 s["hist"], s["hist_normal"], s["table"], s["dt"], s["force"], s["torque_i"], s["torque_j"],
+                 s["work"], s["touching"], s["diag"])
+    return s
+
+
+def chunked(state, chunk_particles):
+    """pair_loads on a copy of the state, in the given chunks: what it writes."""
+    s = {k: v.copy() if isinstance(v, np.ndarray) else v for k, v in state.items()}
+    n, m = len(s["pos"]), len(s["nbr"])
+    out = dict(sum_force=np.full((n, 3), np.nan), sum_torque=np.full((n, 3), np.nan), sum_work=np.full(n, np.nan),
+               cross_force=np.full((m, 3), np.nan), cross_torque=np.full((m, 3), np.nan),
+               cross_work=np.full(m, np.nan))
+    pair_loads(s["pos"], s["vel"], s["omega"], s["radius"], s["inv_mass"], s["mat"], s["row_start"], s["nbr"],
+               chunk_particles, s["row_start"][chunk_particles], s["hist"], s["hist_normal"], s["table"], s["dt"],
+               out["sum_force"], out["sum_torque"], out["sum_work"], out["cross_force"], out["cross_torque"],
+               out["cross_work"], s["touching"], s["diag"])
+    return {**{k: s[k] for k in OUTPUTS}, **out}
+
+
+def summed_as_laid_out(want, row_start, nbr, chunk_particles):
+    """The per-pair loads summed as pair_loads promises: in pair order within each chunk, touching
+    pairs only; a crossing pair's loads on j per pair (NaN where pair_loads writes nothing)."""
+    n, m = len(row_start) - 1, len(nbr)
+    sums = dict(sum_force=np.zeros((n, 3)), sum_torque=np.zeros((n, 3)), sum_work=np.zeros(n),
+                cross_force=np.full((m, 3), np.nan), cross_torque=np.full((m, 3), np.nan), cross_work=np.full(m, np.nan))
+    for c in range(len(chunk_particles) - 1):
+        last = chunk_particles[c + 1]
+        for i in range(chunk_particles[c], last):
+            for p in range(row_start[i], row_start[i + 1]):
+                if not want["touching"][p]:
+                    continue
+                j = nbr[p]
+                sums["sum_force"][i] -= want["force"][p]
+                sums["sum_torque"][i] += want["torque_i"][p]
+                sums["sum_work"][i] += want["work"][p]
+                if j < last:
+                    sums["sum_force"][j] += want["force"][p]
+                    sums["sum_torque"][j] += want["torque_j"][p]
+                    sums["sum_work"][j] += want["work"][p]
+                else:
+                    sums["cross_force"][p] = want["force"][p]
+                    sums["cross_torque"][p] = want["torque_j"][p]
+                    sums["cross_work"][p] = want["work"][p]
+    return sums
 
 
 @pytest.mark.parametrize("shape, seed, deep", [((11, 10, 9), 5, True), ((2, 2, 1), 6, False)])
 def test_each_pair_gets_the_result_it_gets_alone(shape, seed, deep):
     state = packing(shape, seed, deep)
-    want = run(pair_by_pair, state)
+    want = by_pairs(state)
+    n, row_start, nbr = len(state["pos"]), state["row_start"], state["nbr"]
+    rev_start, rev_pair = reverse_index(n, row_start, nbr)
+    few, _, cross_end = sum_chunks(n, row_start, rev_start, rev_pair, CHUNKS if n >= CHUNKS else 1)
+    layouts = {"a few chunks": few, "every pair crossing": np.arange(n + 1)}
     threads = numba.get_num_threads()
     try:
         for t in sorted({1, numba.config.NUMBA_NUM_THREADS}):
             numba.set_num_threads(t)
-            got = run(pair_loads, state)
-            for name in OUTPUTS:
-                np.testing.assert_array_equal(got[name], want[name], err_msg=f"{name}, {t} threads")
+            for layout, chunk_particles in layouts.items():
+                got = chunked(state, chunk_particles)
+                expected = {**{k: want[k] for k in OUTPUTS}, **summed_as_laid_out(want, row_start, nbr,
+                                                                                  chunk_particles)}
+                for name, value in expected.items():
+                    np.testing.assert_array_equal(got[name], value, err_msg=f"{name}, {layout}, {t} threads")
     finally:
         numba.set_num_threads(threads)
 
@@ -161,9 +223,10 @@ def test_each_pair_gets_the_result_it_gets_alone(shape, seed, deep):
     assert np.all(want["force"][was & ~touching] == 0.0)
     mu_s = state["table"][mat[i], mat[nbr], COL_MU_S]
     assert (touching & (mu_s == 0.0)).any() and (touching & (mu_s != 0.0)).any()
-    # several full blocks, and in some chunk of ROWS rows a partial last one
-    per_chunk = np.add.reduceat(touching.astype(np.int64), row_start[:-1:ROWS])
-    assert len(per_chunk) > 1 and per_chunk.max() > 2 * BLOCK and (per_chunk % BLOCK != 0).any()
+    # several full blocks and a partial last one in a chunk, and pairs crossing to a later chunk
+    per_chunk = np.add.reduceat(touching.astype(np.int64), row_start[few[:-1]])
+    assert len(per_chunk) == CHUNKS and per_chunk.max() > 2 * BLOCK and (per_chunk % BLOCK != 0).any()
+    assert np.any(cross_end > rev_start[:-1]), "pairs crossing to a later chunk"
     assert (touching & ~state["hist"].any(axis=1)).any(), "new contacts"
     # sliding (|F_t| = mu_s F_nH) and sticking springs; carry angles past cos_sin's series
     frictional = touching & (mu_s != 0.0)
