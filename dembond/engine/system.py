@@ -24,7 +24,7 @@ STATE_FIELDS = (
     "wall_radius", "wall_length", "wall_table", "wall_hist", "wall_hist_normal", "wall_force", "wall_moment", "wall_work", "energy",
 ) + tuple(f"bond_{name}" for name in (
     "i", "j", "state", "fn", "fs", "mn", "mb", "normal", "radius", "kn", "kt", "sigma_max", "tau_max", "reach",
-    "event_step", "event_sigma", "event_tau", "event_pos", "damping", "damp_work", "hist", "hist_normal")
+    "event_step", "event_sigma", "event_tau", "event_pos", "damping", "damp_work", "hist")
 ) + ("kernel_flags",)
 SCALAR_FIELDS = ("dt", "skin", "damp_t", "damp_r")
 
@@ -99,7 +99,6 @@ class System:
     bond_damping: np.ndarray = field(default_factory=lambda: np.zeros(2))  # (normal, tangential)
     bond_damp_work: np.ndarray = field(default_factory=lambda: np.zeros(0))
     bond_hist: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))  # the bonded pair's contact spring
-    bond_hist_normal: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     # What the scene needs (kernels/layout.py FLAG_*), set by engine/specialise.py; all 1 = general.
     kernel_flags: np.ndarray = field(default_factory=lambda: np.ones(N_FLAGS, np.int8))
     rebuilds: int = 0
@@ -188,7 +187,7 @@ class System:
                             np.zeros((summed, 3)), np.zeros((summed, 3)), np.zeros(summed), np.zeros((nbond, 3)),
                             np.zeros((nbond, 3)), np.zeros(nbond), self.bond_event_step, self.bond_event_sigma,
                             self.bond_event_tau, self.bond_event_pos, self.bond_damping, self.bond_damp_work,
-                            self.bond_hist, self.bond_hist_normal)
+                            self.bond_hist)
         self._walls = Walls(self.wall_motion, self.wall_p0, self.wall_v, self.wall_amp, self.wall_param,
                             self.wall_kind, self.wall_normal, self.wall_radius, self.wall_length, np.zeros((nw, 3)),
                             np.zeros((nw, 3)), np.zeros((nw, 3)),
@@ -204,14 +203,12 @@ class System:
         contact list to the bonds, and the list is rebuilt without them."""
         m = self.bond_i.shape[0]
         self.bond_hist = np.zeros((m, 3))
-        self.bond_hist_normal = np.zeros((m, 3))
         if self.row_start is None:  # before initialise(): nothing to carry
             return
         if self.bonded_contacts_with_bonds:
             where = find_pairs(self.row_start, self.nbr, self.bond_i, self.bond_j)
             found = where >= 0
-            self.bond_hist[found] = self.hist[where[found]]
-            self.bond_hist_normal[found] = self.hist_normal[where[found]]
+            self.bond_hist[found] = self.hist[where[found]]  # its normal: the new bond's, at the same positions
             self.rebuild()
         else:
             self._derive()
@@ -282,6 +279,9 @@ class System:
         init_names = {f.name for f in fields(cls) if f.init}
         kwargs = {k: v for k, v in arrays.items() if k in init_names}
         kwargs.update({k: scalars[k] for k in SCALAR_FIELDS})
+        if "bond_hist_normal" in arrays:  # checkpoints before 2026-12-15 kept the overlay's normal apart
+            springs = np.any(arrays["bond_hist"] != 0.0, axis=1)
+            kwargs["bond_normal"] = np.where(springs[:, None], arrays["bond_hist_normal"], arrays["bond_normal"])
         system = cls(**kwargs)
         system.restore()
         return system

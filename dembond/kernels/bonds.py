@@ -98,11 +98,11 @@ def bond_math(nv, n_old, vi, vj, wi, wj, a_i, a_j, fn, fs, mn, mb, rb, kn, kt, p
 
 @njit(cache=True, error_model="numpy", inline="always")
 def _gather_bond(b, k, X, pos, vel, omega, radius, inv_mass, mat, bond_i, bond_j, state, fn, fs, mn, mb,
-                 normal, bond_radius, kn, kt, hist, hist_normal, table, update):
+                 normal, bond_radius, kn, kt, hist, table, update):
     i = np.uint64(bond_i[b])
     j = np.uint64(bond_j[b])
     gather_contact(i, j, b, k, X, (pos[j, 0] - pos[i, 0], pos[j, 1] - pos[i, 1], pos[j, 2] - pos[i, 2]), vel, omega,
-                   radius, inv_mass, mat, hist, hist_normal, table)
+                   radius, inv_mass, mat, hist, normal, table)  # the spring's normal: the bond's (see below)
     for d in range(3):
         X[X_NORMAL + d, k] = normal[b, d]
         X[X_FS + d, k] = fs[b, d]
@@ -204,7 +204,7 @@ def bond_loads(dt, step, update, contacts, breakage, P, B, bond_state, table, di
     bond_i, bond_j, fn, fs, mn, mb, normal = B.i, B.j, B.fn, B.fs, B.mn, B.mb, B.normal
     bond_radius, kn, kt, sigma_max, tau_max, reach = B.radius, B.kn, B.kt, B.sigma_max, B.tau_max, B.reach
     event_step, event_sigma, event_tau, event_pos = B.event_step, B.event_sigma, B.event_tau, B.event_pos
-    hist, hist_normal, rel_vel = B.hist, B.hist_normal, B.rel_vel
+    hist, rel_vel = B.hist, B.rel_vel
     chunk_bonds, chunk_particles = B.chunk_bonds, B.chunk_particles
     sum_force = B.sum_force
     sum_torque = B.sum_torque
@@ -224,7 +224,7 @@ def bond_loads(dt, step, update, contacts, breakage, P, B, bond_state, table, di
             width = min(chunk_bonds[c + 1], lo + BLOCK) - lo
             for k in range(width):  # unsigned indices: numba tests signed ones for wrap-around (contacts.py)
                 _gather_bond(np.uint64(lo + k), k, S, pos, vel, omega, radius, inv_mass, mat, bond_i, bond_j, bond_state,
-                             fn, fs, mn, mb, normal, bond_radius, kn, kt, hist, hist_normal, table, update)
+                             fn, fs, mn, mb, normal, bond_radius, kn, kt, hist, table, update)
             for k in range(width, BLOCK):  # a chunk's last block's spare columns: computed, never used
                 for row in range(N_BOND_INPUT_ROWS):
                     S[row, k] = 0.0
@@ -241,10 +241,12 @@ def bond_loads(dt, step, update, contacts, breakage, P, B, bond_state, table, di
                 touching = contacts and delta > 0.0
                 if touching:
                     check_overlap(i, bond_j[b], delta, radius[i], radius[bond_j[b]], diag)
+                # normal[b] is the pair's normal at its last step intact or touching: the bond's
+                # and, for a spring that is not zero, the contact's own history normal
                 for d in range(3):
                     hist[b, d] = S[Y_HIST + d, k] if touching else 0.0
                     if touching:
-                        hist_normal[b, d] = S[Y_NV + d, k]
+                        normal[b, d] = S[Y_NV + d, k]
                 bonded = S[X_INTACT, k] != 0.0
                 if bonded:
                     nv = col3(S, Y_NV, k)

@@ -32,9 +32,10 @@ Bonds = namedtuple("Bonds", [
     "row_start", "rev_start", "rev_bond", "cross_end", "chunk_bonds", "chunk_particles", "i", "j", "state", "fn",
     "fs", "mn", "mb", "normal", "radius", "kn", "kt", "sigma_max", "tau_max", "reach", "rel_vel", "sum_force",
     "sum_torque", "sum_work", "cross_force", "cross_torque", "cross_work", "event_step", "event_sigma", "event_tau",
-    "event_pos", "damping", "damp_work", "hist", "hist_normal"])
-# hist/hist_normal: the bonded pair's own Hertz-Mindlin contact (the overlay), kept with the bond so
-# that bonded pairs never enter the contact search (unless FLAG_BONDED_IN_LIST); sum_work/cross_work
+    "event_pos", "damping", "damp_work", "hist"])
+# hist: the spring of the bonded pair's own Hertz-Mindlin contact (the overlay), kept with the bond
+# so that bonded pairs never enter the contact search (unless FLAG_BONDED_IN_LIST); its normal is
+# the bond's `normal`, kept up to date while the pair is intact or touching. sum_work/cross_work:
 # the work that contact took out this step.
 
 # Wall motion: `v` is the velocity (constant motion) or the servo axis; `amp` an oscillation

@@ -17,6 +17,7 @@ import numpy as np
 
 from dembond.deck import load_deck
 from dembond.engine.setup import build_system
+from dembond.engine.system import System
 from dembond.kernels.bonds import BLOCK, BOND_INTACT, BOND_LOST, BOND_SHEAR, BOND_TENSILE, bond_damping, bond_loads
 from dembond.kernels.layout import FLAG_BONDED_IN_LIST
 from dembond.kernels.neighbors import sum_chunks
@@ -43,10 +44,10 @@ time: {end: 1.0e-5, dt: 2.0e-8}
 
 PER_BOND = ("i", "j", "state", "fn", "fs", "mn", "mb", "normal", "radius", "kn", "kt", "sigma_max", "tau_max",
             "reach", "rel_vel", "cross_force", "cross_torque", "cross_work", "event_step", "event_sigma",
-            "event_tau", "event_pos", "damp_work", "hist", "hist_normal")
+            "event_tau", "event_pos", "damp_work", "hist")
 PER_PARTICLE = ("sum_force", "sum_torque", "sum_work")
 WRITTEN = ("state", "fn", "fs", "mn", "mb", "normal", "rel_vel", "event_step", "event_sigma", "event_tau",
-           "event_pos", "hist", "hist_normal")
+           "event_pos", "hist")
 CHUNKS = 4
 
 
@@ -172,3 +173,15 @@ def test_each_bond_gets_the_damping_it_gets_alone(tmp_path):
     broken = bonds.state != BOND_INTACT
     assert np.all(force[broken] == 0.0) and np.any(force[~broken] != 0.0)
     _assert_summed_as_laid_out(batch, force, torque_i, torque_j, np.zeros(m), with_work=False)
+
+
+def test_a_checkpoint_with_the_overlay_normal_apart_resumes_with_it(tmp_path):
+    """Checkpoints before 2026-12-15 kept the overlay contact's normal (bond_hist_normal) apart
+    from the bond's; a spring that is not zero must resume with the normal it was stored with."""
+    system = _crushed_block(tmp_path)
+    springs = np.any(system.bond_hist != 0.0, axis=1)
+    assert springs.any() and not springs.all()
+    old = dict(system.state_arrays(), bond_hist_normal=np.roll(system.bond_normal, 1, axis=0))
+    restored = System.from_state(old, system.state_scalars())
+    np.testing.assert_array_equal(restored.bond_normal[springs], old["bond_hist_normal"][springs])
+    np.testing.assert_array_equal(restored.bond_normal[~springs], system.bond_normal[~springs])
