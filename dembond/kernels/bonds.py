@@ -13,6 +13,7 @@ import numpy as np
 from numba import njit, prange
 
 from .contacts import (BLOCK, N_INPUT_ROWS, STRIDE, X_BETA, X_DX, X_ESTAR, X_GSTAR, X_HIST, X_HIST_NORMAL, X_INV_MI,
+                       add_loads, clear_sums,
                        X_INV_MJ, X_MU_R, X_MU_S, X_RI, X_RJ, X_VI, X_VJ, X_WI, X_WJ, check_overlap, col3,
                        contact_math, gather_contact, set3)
 from .vector import carry_by, cos_sin, cross, dot
@@ -29,15 +30,16 @@ BOND_LOST = 3
 # gathered by index, with two arrays that might alias, or with calls to cos and sin inside), then
 # write the results back bond by bond. The same arithmetic runs for every bond; which results are
 # kept (bonded or broken, touching or apart, lost or broken this step) is decided on the way back.
-# input rows: the contact's (contacts.py, rows 0 to N_INPUT_ROWS - 1), then the bond's
-X_NORMAL, X_FS, X_MB = N_INPUT_ROWS, N_INPUT_ROWS + 3, N_INPUT_ROWS + 6
-X_FN, X_MN, X_RB, X_KN, X_KT, X_INTACT = range(N_INPUT_ROWS + 9, N_INPUT_ROWS + 15)
-N_BOND_INPUT_ROWS = N_INPUT_ROWS + 15
+# input rows: the contact's (contacts.py, rows 0 to N_INPUT_ROWS - 1), whose spring normal
+# X_HIST_NORMAL is the bond's stored normal (layout.py Bonds), then the bond's
+X_FS, X_MB = N_INPUT_ROWS, N_INPUT_ROWS + 3
+X_FN, X_MN, X_RB, X_KN, X_KT, X_INTACT = range(N_INPUT_ROWS + 6, N_INPUT_ROWS + 12)
+N_BOND_INPUT_ROWS = N_INPUT_ROWS + 12
 # rows computed in the block: the geometry first, then the carry angle's cosines and sines, then the results
-Y_NV, Y_DIST, Y_DELTA, Y_PHI, Y_COS, Y_SIN, Y_COS2, Y_SIN2 = 45, 48, 49, 50, 51, 52, 53, 54
-Y_CF, Y_CTI, Y_CTJ, Y_HIST, Y_BF, Y_BTI, Y_BTJ, Y_FS, Y_MB, Y_VREL = range(55, 85, 3)
-Y_CWORK, Y_AI, Y_FN, Y_MN, Y_SIGMA, Y_TAU = range(85, 91)
-N_ROWS = 91
+Y_NV, Y_DIST, Y_DELTA, Y_PHI, Y_COS, Y_SIN, Y_COS2, Y_SIN2 = 42, 45, 46, 47, 48, 49, 50, 51
+Y_CF, Y_CTI, Y_CTJ, Y_HIST, Y_BF, Y_BTI, Y_BTJ, Y_FS, Y_MB, Y_VREL = range(52, 82, 3)
+Y_CWORK, Y_AI, Y_FN, Y_MN, Y_SIGMA, Y_TAU = range(82, 88)
+N_ROWS = 88
 assert N_BOND_INPUT_ROWS == Y_NV
 
 
@@ -102,9 +104,8 @@ def _gather_bond(b, k, X, pos, vel, omega, radius, inv_mass, mat, bond_i, bond_j
     i = np.uint64(bond_i[b])
     j = np.uint64(bond_j[b])
     gather_contact(i, j, b, k, X, (pos[j, 0] - pos[i, 0], pos[j, 1] - pos[i, 1], pos[j, 2] - pos[i, 2]), vel, omega,
-                   radius, inv_mass, mat, hist, normal, table)  # the spring's normal: the bond's (see below)
+                   radius, inv_mass, mat, hist, normal, table)  # the spring's normal and the bond's: one row
     for d in range(3):
-        X[X_NORMAL + d, k] = normal[b, d]
         X[X_FS + d, k] = fs[b, d]
         X[X_MB + d, k] = mb[b, d]
     X[X_FN, k] = fn[b]
@@ -162,7 +163,7 @@ def _bonded_pair_math(k, S, dt):
     a_i = ri - 0.5 * delta
     a_j = rj - 0.5 * delta
     f_n, m_n, s, m, v_rel, sigma, tau = bond_math(
-        nv, col3(S, X_NORMAL, k), vi, vj, wi, wj, a_i, a_j, S[X_FN, k], col3(S, X_FS, k), S[X_MN, k],
+        nv, col3(S, X_HIST_NORMAL, k), vi, vj, wi, wj, a_i, a_j, S[X_FN, k], col3(S, X_FS, k), S[X_MN, k],
         col3(S, X_MB, k), S[X_RB, k], S[X_KN, k], S[X_KT, k], phi, S[Y_COS, k], S[Y_SIN, k], dt)
     nxs = cross(nv, s)
     couple = (m_n * nv[0] + m[0], m_n * nv[1] + m[1], m_n * nv[2] + m[2])
@@ -214,11 +215,7 @@ def bond_loads(dt, step, update, contacts, breakage, P, B, bond_state, table, di
     cross_work = B.cross_work
     for c in prange(chunk_bonds.shape[0] - 1):
         last = np.uint64(chunk_particles[c + 1])  # bonds with j >= last are crossing
-        for p in range(chunk_particles[c], chunk_particles[c + 1]):
-            sum_work[p] = 0.0
-            for d in range(3):
-                sum_force[p, d] = 0.0
-                sum_torque[p, d] = 0.0
+        clear_sums(chunk_particles[c], chunk_particles[c + 1], sum_force, sum_torque, sum_work)
         S = np.empty((N_ROWS, STRIDE))  # STRIDE: see contacts.py
         for lo in range(chunk_bonds[c], chunk_bonds[c + 1], BLOCK):
             width = min(chunk_bonds[c + 1], lo + BLOCK) - lo
@@ -274,25 +271,18 @@ def bond_loads(dt, step, update, contacts, breakage, P, B, bond_state, table, di
                                     event_sigma, event_tau, event_pos)
                             bonded = False
                 j = np.uint64(bond_j[b])
-                own_j = j < last
-                work = S[Y_CWORK, k] if touching else 0.0
-                sum_work[i] += work
-                if own_j:
-                    sum_work[j] += work
-                else:
-                    cross_work[b] = work
-                for d in range(3):  # the contact's loads, then the bond's
-                    f = (S[Y_CF + d, k] if touching else 0.0) + (S[Y_BF + d, k] if bonded else 0.0)
-                    t_i = (S[Y_CTI + d, k] if touching else 0.0) + (S[Y_BTI + d, k] if bonded else 0.0)
-                    t_j = (S[Y_CTJ + d, k] if touching else 0.0) + (S[Y_BTJ + d, k] if bonded else 0.0)
-                    sum_force[i, d] -= f
-                    sum_torque[i, d] += t_i
-                    if own_j:
-                        sum_force[j, d] += f
-                        sum_torque[j, d] += t_j
-                    else:
-                        cross_force[b, d] = f
-                        cross_torque[b, d] = t_j
+                add_loads(i, j, j < last, b, _kept(S, Y_CF, Y_BF, k, touching, bonded),
+                          _kept(S, Y_CTI, Y_BTI, k, touching, bonded), _kept(S, Y_CTJ, Y_BTJ, k, touching, bonded),
+                          S[Y_CWORK, k] if touching else 0.0, sum_force, sum_torque, sum_work, cross_force,
+                          cross_torque, cross_work)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _kept(S, contact_row, bond_row, k, touching, bonded):
+    """The load of column k that is kept: the contact's if touching, plus the bond's if bonded."""
+    return ((S[contact_row, k] if touching else 0.0) + (S[bond_row, k] if bonded else 0.0),
+            (S[contact_row + 1, k] if touching else 0.0) + (S[bond_row + 1, k] if bonded else 0.0),
+            (S[contact_row + 2, k] if touching else 0.0) + (S[bond_row + 2, k] if bonded else 0.0))
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -395,12 +385,10 @@ def bond_damping(force, torque, vel, omega, inv_mass, inv_inertia, B, alpha_n, a
     cross_force = B.cross_force
     cross_torque = B.cross_torque
     damp_work = B.damp_work
+    no_work = B.sum_work[:0]  # the damping's work is kept per bond (damp_work)
     for c in prange(chunk_bonds.shape[0] - 1):
         last = np.uint64(chunk_particles[c + 1])  # bonds with j >= last are crossing
-        for p in range(chunk_particles[c], chunk_particles[c + 1]):
-            for d in range(3):
-                sum_force[p, d] = 0.0
-                sum_torque[p, d] = 0.0
+        clear_sums(chunk_particles[c], chunk_particles[c + 1], sum_force, sum_torque, no_work)
         S = np.empty((N_DAMP_ROWS, STRIDE))  # STRIDE: see contacts.py
         for lo in range(chunk_bonds[c], chunk_bonds[c + 1], BLOCK):
             width = min(chunk_bonds[c + 1], lo + BLOCK) - lo
@@ -414,17 +402,10 @@ def bond_damping(force, torque, vel, omega, inv_mass, inv_inertia, B, alpha_n, a
                 _damping_math(k, S, alpha_n, alpha_t, dt)
             for k in range(width):
                 b = np.uint64(lo + k)
-                i = np.uint64(bond_i[b])
-                own_j = np.uint64(bond_j[b]) < last
-                for d in range(3):  # the loads on j; on i, minus them
-                    sum_force[i, d] -= S[D_DF + d, k]
-                    sum_torque[i, d] -= S[D_DM + d, k]
-                    if own_j:
-                        sum_force[bond_j[b], d] += S[D_DF + d, k]
-                        sum_torque[bond_j[b], d] += S[D_DM + d, k]
-                    else:
-                        cross_force[b, d] = S[D_DF + d, k]
-                        cross_torque[b, d] = S[D_DM + d, k]
+                j = np.uint64(bond_j[b])
+                dm = col3(S, D_DM, k)  # on j; on i, minus it (both act at the centres)
+                add_loads(np.uint64(bond_i[b]), j, j < last, b, col3(S, D_DF, k), (-dm[0], -dm[1], -dm[2]), dm, 0.0,
+                          sum_force, sum_torque, no_work, cross_force, cross_torque, no_work)
                 damp_work[b] += S[D_WORK, k]
 
 

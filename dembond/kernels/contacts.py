@@ -75,6 +75,44 @@ def contact_math(nv, delta, ri, rj, vi, vj, wi, wj, inv_mi, inv_mj, e_star, g_st
 
 
 @njit(cache=True, error_model="numpy", inline="always")
+def clear_sums(first, end, sum_force, sum_torque, sum_work):
+    """Zero the sums of particles first to end - 1, a chunk's own (kernels/layout.py Pairs, Bonds);
+    an empty sum_work (a pass without work) is left alone."""
+    for p in range(first, end):
+        for d in range(3):
+            sum_force[p, d] = 0.0
+            sum_torque[p, d] = 0.0
+        if sum_work.shape[0] != 0:
+            sum_work[p] = 0.0
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def add_loads(i, j, own_j, q, f, t_i, t_j, work, sum_force, sum_torque, sum_work, cross_force, cross_torque,
+              cross_work):
+    """Add pair or bond q's loads to its chunk's sums: force f and torque t_j on j, -f and t_i on
+    i, the work on both (none with an empty sum_work). j in a later chunk (not own_j): its share
+    goes to q's cross_* entries instead."""
+    ledger = sum_work.shape[0] != 0
+    for d in range(3):
+        sum_force[i, d] -= f[d]
+        sum_torque[i, d] += t_i[d]
+    if ledger:
+        sum_work[i] += work
+    if own_j:
+        for d in range(3):
+            sum_force[j, d] += f[d]
+            sum_torque[j, d] += t_j[d]
+        if ledger:
+            sum_work[j] += work
+    else:
+        for d in range(3):
+            cross_force[q, d] = f[d]
+            cross_torque[q, d] = t_j[d]
+        if ledger:
+            cross_work[q] = work
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def check_overlap(i, j, delta, ri, rj, diag):
     """Flag a pair that overlaps by more than MAX_OVERLAP_FRACTION of its smaller radius."""
     if delta > MAX_OVERLAP_FRACTION * min(ri, rj):
@@ -193,11 +231,7 @@ def pair_loads(pos, vel, omega, radius, inv_mass, mat, row_start, nbr, chunk_par
     cross_* entries are skipped by gather_loads."""
     for c in prange(chunk_pairs.shape[0] - 1):
         last = np.uint64(chunk_particles[c + 1])  # pairs with j >= last are crossing
-        for i in range(chunk_particles[c], chunk_particles[c + 1]):
-            sum_work[i] = 0.0
-            for d in range(3):
-                sum_force[i, d] = 0.0
-                sum_torque[i, d] = 0.0
+        clear_sums(chunk_particles[c], chunk_particles[c + 1], sum_force, sum_torque, sum_work)
         S = np.empty((N_ROWS, STRIDE))
         col_i = np.empty(BLOCK, np.uint64)  # particle i and pair p of each column
         col_p = np.empty(BLOCK, np.uint64)
@@ -242,25 +276,13 @@ def pair_loads(pos, vel, omega, radius, inv_mass, mat, row_start, nbr, chunk_par
                 q = col_p[k]
                 ci = col_i[k]
                 j = np.uint64(nbr[q])
-                own_j = j < last
                 touching[q] = True
                 check_overlap(ci, j, S[Y_DELTA, k], S[X_RI, k], S[X_RJ, k], diag)
                 for d in range(3):
                     hist[q, d] = S[Y_HIST + d, k]
                     hist_normal[q, d] = S[Y_NV + d, k]
-                    sum_force[ci, d] -= S[Y_FORCE + d, k]
-                    sum_torque[ci, d] += S[Y_TI + d, k]
-                    if own_j:
-                        sum_force[j, d] += S[Y_FORCE + d, k]
-                        sum_torque[j, d] += S[Y_TJ + d, k]
-                    else:
-                        cross_force[q, d] = S[Y_FORCE + d, k]
-                        cross_torque[q, d] = S[Y_TJ + d, k]
-                sum_work[ci] += S[Y_WORK, k]
-                if own_j:
-                    sum_work[j] += S[Y_WORK, k]
-                else:
-                    cross_work[q] = S[Y_WORK, k]
+                add_loads(ci, j, j < last, q, col3(S, Y_FORCE, k), col3(S, Y_TI, k), col3(S, Y_TJ, k), S[Y_WORK, k],
+                          sum_force, sum_torque, sum_work, cross_force, cross_torque, cross_work)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
