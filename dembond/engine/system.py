@@ -174,9 +174,11 @@ class System:
                                     self.mass, self.inv_mass, self.inv_inertia, self.mat, self.driven,
                                     self.drive_vel, self.f_ext, self.t_ext, self.x_ref, self.energy)
         pair_chunks = sum_chunks(n, self.row_start, rev_start, rev_pair)
+        listed = n if npair else 0  # with an empty list the passes skip the pair sums
         self._pairs = Pairs(self.row_start, self.nbr, rev_start, rev_pair, pair_chunks[2], pair_chunks[1],
-                            pair_chunks[0], self.hist, self.hist_normal, np.zeros((n, 3)), np.zeros((n, 3)),
-                            np.zeros(n), np.zeros((npair, 3)), np.zeros((npair, 3)), np.zeros(npair), self.table,
+                            pair_chunks[0], self.hist, self.hist_normal, np.zeros((listed, 3)),
+                            np.zeros((listed, 3)), np.zeros(listed), np.zeros((npair, 3)), np.zeros((npair, 3)),
+                            np.zeros(npair), self.table,
                             np.ones(npair, np.bool_))  # all "touching": the first pass clears those apart
         chunk_particles, chunk_bonds, cross_end = sum_chunks(n, bond_start, bond_rev_start, bond_rev)
         summed = n if nbond else 0  # without bonds the gather skips the bond sums

@@ -228,7 +228,9 @@ def pair_loads(pos, vel, omega, radius, inv_mass, mat, row_start, nbr, chunk_par
     crossing pair's loads on j go to cross_force/cross_torque/cross_work.
 
     touching[p] says whether pair p touches; a pair that came apart drops its spring, and its
-    cross_* entries are skipped by gather_loads."""
+    cross_* entries are skipped by gather_loads. An empty list has empty sums: nothing to do."""
+    if sum_force.shape[0] == 0:
+        return
     for c in prange(chunk_pairs.shape[0] - 1):
         last = np.uint64(chunk_particles[c + 1])  # pairs with j >= last are crossing
         clear_sums(chunk_particles[c], chunk_particles[c + 1], sum_force, sum_torque, sum_work)

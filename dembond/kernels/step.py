@@ -226,7 +226,8 @@ def gather_loads(dt, gravity, kick, finish, drift_next, half_skin, damp_t, damp_
     b_sum_f, b_sum_t, b_sum_w, b_rev_start, b_cross_end, b_rev = (B.sum_force, B.sum_torque, B.sum_work, B.rev_start,
                                                                   B.cross_end, B.rev_bond)
     b_cross_f, b_cross_t, b_cross_w = B.cross_force, B.cross_torque, B.cross_work
-    every = C.touching[:0]  # no mask: every bond counts (a broken one's loads are zeros)
+    every = C.touching[:0]  # no mask: every bond counts (its crossing entries are written every step)
+    listed = c_sum_f.shape[0] != 0
     bonded = b_sum_f.shape[0] != 0
     gravity_on = K.flags[FLAG_GRAVITY] != 0
     w_kind, w_pos, w_normal, w_radius, w_length, w_vel = W.kind, W.pos, W.normal, W.radius, W.length, W.vel
@@ -244,8 +245,11 @@ def gather_loads(dt, gravity, kick, finish, drift_next, half_skin, damp_t, damp_
                 blk_wf[b, w, d] = 0.0
                 blk_wm[b, w, d] = 0.0
         for i in range(blocks[b], blocks[b + 1]):
-            fx, fy, fz, tx, ty, tz, taken = _chunk_sums(i, c_sum_f, c_sum_t, c_sum_w, c_rev_start, c_cross_end, c_rev,
-                                                        c_cross_f, c_cross_t, c_cross_w, c_touching, ledger, 0.0)
+            fx = fy = fz = tx = ty = tz = taken = 0.0
+            if listed:
+                fx, fy, fz, tx, ty, tz, taken = _chunk_sums(i, c_sum_f, c_sum_t, c_sum_w, c_rev_start, c_cross_end,
+                                                            c_rev, c_cross_f, c_cross_t, c_cross_w, c_touching, ledger,
+                                                            0.0)
             bfx = bfy = bfz = btx = bty = btz = 0.0
             if bonded:
                 bfx, bfy, bfz, btx, bty, btz, taken = _chunk_sums(i, b_sum_f, b_sum_t, b_sum_w, b_rev_start, b_cross_end,
