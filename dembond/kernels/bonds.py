@@ -13,9 +13,8 @@ import numpy as np
 from numba import njit, prange
 
 from .contacts import (BLOCK, N_INPUT_ROWS, STRIDE, X_BETA, X_DX, X_ESTAR, X_GSTAR, X_HIST, X_HIST_NORMAL, X_INV_MI,
-                       add_loads, clear_sums,
-                       X_INV_MJ, X_MU_R, X_MU_S, X_RI, X_RJ, X_VI, X_VJ, X_WI, X_WJ, check_overlap, col3,
-                       contact_math, gather_contact, set3)
+                       X_INV_MJ, X_MU_R, X_MU_S, X_RI, X_RJ, X_VI, X_VJ, X_WI, X_WJ, add_loads, check_overlap,
+                       clear_sums, col3, contact_math, effective_mass, gather_contact, set3)
 from .vector import carry_by, cos_sin, cross, dot
 
 BOND_INTACT = 0
@@ -348,14 +347,14 @@ def _gather_damping(b, k, S, force, torque, vel, omega, inv_mass, inv_inertia, b
 def _unbalanced(inv_a, inv_b, load_a, load_b):
     """m* (L_b/m_b - L_a/m_a) with m* = 1/(1/m_a + 1/m_b): the pair's unbalanced relative load (0
     when both bodies are driven)."""
-    s = inv_a + inv_b
-    m_star = 1.0 / s if s > 0.0 else 0.0
+    m_star = effective_mass(inv_a, inv_b)
     return (m_star * (load_b[0] * inv_b - load_a[0] * inv_a), m_star * (load_b[1] * inv_b - load_a[1] * inv_a),
             m_star * (load_b[2] * inv_b - load_a[2] * inv_a))
 
 
 @njit(cache=True, error_model="numpy", inline="always")
 def _damping_math(k, S, alpha_n, alpha_t, dt):
+    """Column k: the bond's damping force and moment on j (MODEL.md section 4) and their work."""
     nv = col3(S, D_NV, k)
     w_rel = col3(S, D_WREL, k)
     f = _unbalanced(S[D_IMI, k], S[D_IMJ, k], col3(S, D_FI, k), col3(S, D_FJ, k))

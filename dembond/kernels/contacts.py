@@ -25,7 +25,7 @@ MAX_OVERLAP_FRACTION = 0.5
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _effective_mass(inv_a, inv_b):
+def effective_mass(inv_a, inv_b):
     s = inv_a + inv_b
     return 1.0 / s if s > 0.0 else 0.0  # 0: both bodies driven, no damping needed
 
@@ -63,7 +63,7 @@ def contact_math(nv, delta, ri, rj, vi, vj, wi, wj, inv_mi, inv_mj, e_star, g_st
         c = dot(n_old, nv)
         s = carry_by(s, c, cross(n_old, nv), 1.0 / (1.0 + c), nv, phi, cos_phi, sin_phi)
     r_star = ri * rj / (ri + rj)
-    m_star = _effective_mass(inv_mi, inv_mj)
+    m_star = effective_mass(inv_mi, inv_mj)
     f_n, f_nh, f_t, s, _ = hertz_mindlin(delta, nv, v_rel, r_star, m_star, e_star, g_star, beta, mu_s, s, dt)
     force = (f_n * nv[0] + f_t[0], f_n * nv[1] + f_t[1], f_n * nv[2] + f_t[2])
     nxf = cross(nv, f_t)
