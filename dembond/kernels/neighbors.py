@@ -119,8 +119,9 @@ def build_half_list(pos, radius, skin):
 
 
 # Particles per summing chunk, at least: the pairs or bonds of a chunk whose j lies beyond it pay a
-# per-pair store and a gather; at 4096 they are a few per cent in an FCC block or a settled bed. The
-# count is a power of two so that it splits evenly over 2 or 4 threads.
+# per-item store and a gather (at 4096: 24 % of the bonds of the 64,000-sphere FCC block, 18 % of the
+# pairs of the 40,000-sphere settled bed, in 8 chunks each). The count is a power of two so that it
+# splits evenly over 2 or 4 threads.
 CHUNK_PARTICLES = 4096
 MAX_CHUNKS = 64
 
