@@ -182,7 +182,7 @@ class System:
                             np.ones(npair, np.bool_))  # all "touching": the first pass clears those apart
         chunk_particles, chunk_bonds, cross_end = sum_chunks(n, bond_start, bond_rev_start, bond_rev)
         summed = n if nbond else 0  # without bonds the gather skips the bond sums
-        self._bonds = Bonds(bond_start, bond_rev_start, bond_rev, cross_end, chunk_bonds, chunk_particles,
+        self._bonds = Bonds(bond_rev_start, bond_rev, cross_end, chunk_bonds, chunk_particles,
                             self.bond_i, self.bond_j, self.bond_state, self.bond_fn, self.bond_fs, self.bond_mn,
                             self.bond_mb, self.bond_normal, self.bond_radius, self.bond_kn, self.bond_kt,
                             self.bond_sigma_max, self.bond_tau_max, self.bond_reach, np.zeros((nbond, 3)),

@@ -29,7 +29,7 @@ Pairs = namedtuple("Pairs", [
 # entries of j's reverse rows (rev_start/rev_bond: the bonds with j as second body, sorted by i).
 # The bond pass fills sum_*/cross_* with the bonds' loads, the damping pass then with the damping's.
 Bonds = namedtuple("Bonds", [
-    "row_start", "rev_start", "rev_bond", "cross_end", "chunk_bonds", "chunk_particles", "i", "j", "state", "fn",
+    "rev_start", "rev_bond", "cross_end", "chunk_bonds", "chunk_particles", "i", "j", "state", "fn",
     "fs", "mn", "mb", "normal", "radius", "kn", "kt", "sigma_max", "tau_max", "reach", "rel_vel", "sum_force",
     "sum_torque", "sum_work", "cross_force", "cross_torque", "cross_work", "event_step", "event_sigma", "event_tau",
     "event_pos", "damping", "damp_work", "hist"])

@@ -63,7 +63,7 @@ def _crushed_block(tmp_path):
 def _chunked(system, bonds):
     """The bundle cut into CHUNKS chunks, its arrays copied (the scene alone would be one chunk)."""
     n = system.n
-    particles, first_bonds, cross_end = sum_chunks(n, bonds.row_start, bonds.rev_start, bonds.rev_bond, CHUNKS)
+    particles, first_bonds, cross_end = sum_chunks(n, system._bond_rows(), bonds.rev_start, bonds.rev_bond, CHUNKS)
     copied = {name: getattr(bonds, name).copy() for name in PER_BOND + PER_PARTICLE}
     return bonds._replace(chunk_particles=particles, chunk_bonds=first_bonds, cross_end=cross_end, **copied)
 
