@@ -8,6 +8,7 @@ import math
 import numpy as np
 
 from ..kernels.bonds import bond_frequency_bound
+from ..kernels.layout import LAW_KN, LAW_KT, LAW_RADIUS, LAW_RATIO, LAW_REACH, LAW_SIGMA, LAW_TAU, N_LAW
 from ..kernels.neighbors import build_half_list
 
 
@@ -63,6 +64,26 @@ def bond_properties(spec, radius, i, j, seed):
     )
 
 
+def bond_law(spec):
+    """The properties every bond shares when none is scattered (kernels/layout.py LAW_*), else an
+    empty array. The bond pass derives each bond's values from it with the operations of
+    bond_properties (LAW_RATIO 0: the fixed LAW_RADIUS), so they are the same bits."""
+    scatter = spec.get("scatter") or {}
+    if scatter.get("stiffness") is not None or scatter.get("strength") is not None:
+        return np.zeros(0)
+    law = np.zeros(N_LAW)
+    if spec.get("radius") is not None:
+        law[LAW_RADIUS] = float(spec["radius"])
+    else:
+        law[LAW_RATIO] = spec["radius_ratio"]
+    law[LAW_KN] = spec["normal_stiffness"]
+    law[LAW_KT] = spec["shear_stiffness"]
+    law[LAW_SIGMA] = spec["normal_strength"]
+    law[LAW_TAU] = spec["shear_strength"]
+    law[LAW_REACH] = spec["contact_radius_factor"]
+    return law
+
+
 def form_bonds(system, spec, names, seed):
     """Bond every allowed pair whose contact radii overlap now; loads start at zero. Returns M."""
     i, j = candidate_pairs(system.pos, system.radius, system.mat, spec["contact_radius_factor"],
@@ -85,6 +106,7 @@ def form_bonds(system, spec, names, seed):
     system.bond_event_pos = np.zeros((m, 3))
     system.bond_damp_work = np.zeros(m)
     system.bond_damping = np.array([spec["damping"]["normal"], spec["damping"]["tangential"]])
+    system.bond_law = bond_law(spec)
     system.adopt_bonds()
     return m
 

@@ -10,14 +10,15 @@ import math
 import numpy as np
 
 from ..kernels.hertz import COL_MU_R, COL_MU_S
-from ..kernels.layout import (FLAG_BONDED_IN_LIST, FLAG_BREAKAGE, FLAG_EVERY_WALL, FLAG_FRICTION, FLAG_GRAVITY,
-                              FLAG_SPIN, N_FLAGS)
+from ..kernels.layout import (FLAG_BOND_ARRAYS, FLAG_BONDED_IN_LIST, FLAG_BREAKAGE, FLAG_EVERY_WALL, FLAG_FRICTION,
+                              FLAG_GRAVITY, FLAG_SPIN, N_FLAGS)
+from .bonding import bond_law
 
 
 # Names of the work each flag switches on, for `dembond bench --general` (one specialisation off at a time).
 FLAG_NAMES = {FLAG_BONDED_IN_LIST: "bonded-pair-search", FLAG_BREAKAGE: "strength-tests",
               FLAG_FRICTION: "tangential-history", FLAG_SPIN: "spin-integration", FLAG_GRAVITY: "gravity",
-              FLAG_EVERY_WALL: "far-wall-tests"}
+              FLAG_EVERY_WALL: "far-wall-tests", FLAG_BOND_ARRAYS: "per-bond-properties"}
 
 
 def scene_flags(deck, system, general=False):
@@ -43,6 +44,8 @@ def scene_flags(deck, system, general=False):
     flags[FLAG_GRAVITY] = int(bool(np.any(system.gravity != 0.0)))
     # A fixed wall is only tested for the particles that were near it at the last list rebuild.
     flags[FLAG_EVERY_WALL] = int(len(deck.walls) == 0)
+    # Bonds formed without scatter share one radius rule, stiffnesses, strengths and reach.
+    flags[FLAG_BOND_ARRAYS] = int(bonds is None or bond_law(bonds.model_dump()).shape[0] == 0)
     by_name = {name: flag for flag, name in FLAG_NAMES.items()}
     for name in general or ():
         flags[by_name[name]] = 1

@@ -11,7 +11,7 @@ import numpy as np
 
 from ..kernels.contacts import STATUS_OK, STATUS_REBUILD, STATUS_UNSTABLE
 from ..kernels.neighbors import build_half_list, carry_history, drop_listed, find_pairs, reverse_index, sum_chunks
-from ..kernels.layout import (FLAG_BONDED_IN_LIST, FLAG_EVERY_WALL, FLAG_FRICTION, N_FLAGS,
+from ..kernels.layout import (FLAG_BOND_ARRAYS, FLAG_BONDED_IN_LIST, FLAG_EVERY_WALL, FLAG_FRICTION, N_FLAGS,
                               Bonds, Pairs, Particles, Walls, Work)
 from ..kernels.step import advance, make_blocks, near_walls, place_walls
 from .threads import threads_for
@@ -24,7 +24,7 @@ STATE_FIELDS = (
     "wall_radius", "wall_length", "wall_table", "wall_hist", "wall_hist_normal", "wall_force", "wall_moment", "wall_work", "energy",
 ) + tuple(f"bond_{name}" for name in (
     "i", "j", "state", "fn", "fs", "mn", "mb", "normal", "radius", "kn", "kt", "sigma_max", "tau_max", "reach",
-    "event_step", "event_sigma", "event_tau", "event_pos", "damping", "damp_work", "hist")
+    "event_step", "event_sigma", "event_tau", "event_pos", "damping", "damp_work", "hist", "law")
 ) + ("kernel_flags",)
 SCALAR_FIELDS = ("dt", "skin", "damp_t", "damp_r")
 
@@ -99,6 +99,7 @@ class System:
     bond_damping: np.ndarray = field(default_factory=lambda: np.zeros(2))  # (normal, tangential)
     bond_damp_work: np.ndarray = field(default_factory=lambda: np.zeros(0))
     bond_hist: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))  # the bonded pair's contact spring
+    bond_law: np.ndarray = field(default_factory=lambda: np.zeros(0))  # what every bond shares (engine/bonding.py)
     # What the scene needs (kernels/layout.py FLAG_*), set by engine/specialise.py; all 1 = general.
     kernel_flags: np.ndarray = field(default_factory=lambda: np.ones(N_FLAGS, np.int8))
     rebuilds: int = 0
@@ -170,6 +171,7 @@ class System:
         bond_rev_start, bond_rev = reverse_index(n, bond_start, self.bond_j)
         blocks = make_blocks(n)
         nb = blocks.shape[0] - 1
+        no_law = self.bond_law[:0]
         self._particles = Particles(self.pos, self.vel, self.omega, self.force, self.torque, self.radius,
                                     self.mass, self.inv_mass, self.inv_inertia, self.mat, self.driven,
                                     self.drive_vel, self.f_ext, self.t_ext, self.x_ref, self.energy)
@@ -189,7 +191,7 @@ class System:
                             np.zeros((summed, 3)), np.zeros((summed, 3)), np.zeros(summed), np.zeros((nbond, 3)),
                             np.zeros((nbond, 3)), np.zeros(nbond), self.bond_event_step, self.bond_event_sigma,
                             self.bond_event_tau, self.bond_event_pos, self.bond_damping, self.bond_damp_work,
-                            self.bond_hist)
+                            self.bond_hist, self.bond_law if self.kernel_flags[FLAG_BOND_ARRAYS] == 0 else no_law)
         self._walls = Walls(self.wall_motion, self.wall_p0, self.wall_v, self.wall_amp, self.wall_param,
                             self.wall_kind, self.wall_normal, self.wall_radius, self.wall_length, np.zeros((nw, 3)),
                             np.zeros((nw, 3)), np.zeros((nw, 3)),
@@ -284,6 +286,9 @@ class System:
         if "bond_hist_normal" in arrays:  # checkpoints before 2026-12-15 kept the overlay's normal apart
             springs = np.any(arrays["bond_hist"] != 0.0, axis=1)
             kwargs["bond_normal"] = np.where(springs[:, None], arrays["bond_hist_normal"], arrays["bond_normal"])
+        flags = np.ones(N_FLAGS, np.int8)  # flags added since a checkpoint was written: the general path
+        flags[:len(arrays["kernel_flags"])] = arrays["kernel_flags"]
+        kwargs["kernel_flags"] = flags
         system = cls(**kwargs)
         system.restore()
         return system

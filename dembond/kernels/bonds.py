@@ -15,6 +15,7 @@ from numba import njit, prange
 from .contacts import (BLOCK, N_INPUT_ROWS, STRIDE, X_BETA, X_DX, X_ESTAR, X_GSTAR, X_HIST, X_HIST_NORMAL, X_INV_MI,
                        X_INV_MJ, X_MU_R, X_MU_S, X_RI, X_RJ, X_VI, X_VJ, X_WI, X_WJ, add_loads, check_overlap,
                        clear_sums, col3, contact_math, effective_mass, gather_contact, set3)
+from .layout import LAW_KN, LAW_KT, LAW_RADIUS, LAW_RATIO, LAW_REACH, LAW_SIGMA, LAW_TAU
 from .vector import carry_by, cos_sin, cross, dot
 
 BOND_INTACT = 0
@@ -99,7 +100,7 @@ def bond_math(nv, n_old, vi, vj, wi, wj, a_i, a_j, fn, fs, mn, mb, rb, kn, kt, p
 
 @njit(cache=True, error_model="numpy", inline="always")
 def _gather_bond(b, k, X, pos, vel, omega, radius, inv_mass, mat, bond_i, bond_j, state, fn, fs, mn, mb,
-                 normal, bond_radius, kn, kt, hist, table, update):
+                 normal, bond_radius, kn, kt, law, hist, table, update):
     i = np.uint64(bond_i[b])
     j = np.uint64(bond_j[b])
     gather_contact(i, j, b, k, X, (pos[j, 0] - pos[i, 0], pos[j, 1] - pos[i, 1], pos[j, 2] - pos[i, 2]), vel, omega,
@@ -109,9 +110,15 @@ def _gather_bond(b, k, X, pos, vel, omega, radius, inv_mass, mat, bond_i, bond_j
         X[X_MB + d, k] = mb[b, d]
     X[X_FN, k] = fn[b]
     X[X_MN, k] = mn[b]
-    X[X_RB, k] = bond_radius[b]
-    X[X_KN, k] = kn[b]
-    X[X_KT, k] = kt[b]
+    if law.shape[0] == 0:
+        X[X_RB, k] = bond_radius[b]
+        X[X_KN, k] = kn[b]
+        X[X_KT, k] = kt[b]
+    else:  # as engine/bonding.py bond_properties computes them: the same bits
+        ratio = law[LAW_RATIO]
+        X[X_RB, k] = law[LAW_RADIUS] if ratio == 0.0 else ratio * min(X[X_RI, k], X[X_RJ, k])
+        X[X_KN, k] = law[LAW_KN]
+        X[X_KT, k] = law[LAW_KT]
     X[X_INTACT, k] = 1.0 if update and state[b] == BOND_INTACT else 0.0
 
 
@@ -197,14 +204,16 @@ def bond_loads(dt, step, update, contacts, breakage, P, B, bond_state, table, di
     kick). A bond that breaks or is lost records the event and carries no load.
     `contacts`: the pair's Hertz-Mindlin contact (the overlay, MODEL.md section 4) is evaluated
     here, with its spring in B.hist, bonded or broken: bonded pairs stay out of the contact list.
-    `breakage` False skips the strength tests (every strength infinite). bond_state is B.state,
+    `breakage` False skips the strength tests (every strength infinite). With a B.law (bonds formed
+    without scatter) the per-bond radius, stiffness, reach and strength arrays are not read: each
+    bond's values are computed from the law and its particles' radii. bond_state is B.state,
     passed on its own: numba (0.6x) lost the writes to it when it was unpacked from the bundle.
     """
     pos, vel, omega, radius, inv_mass, mat = P.pos, P.vel, P.omega, P.radius, P.inv_mass, P.mat
     bond_i, bond_j, fn, fs, mn, mb, normal = B.i, B.j, B.fn, B.fs, B.mn, B.mb, B.normal
     bond_radius, kn, kt, sigma_max, tau_max, reach = B.radius, B.kn, B.kt, B.sigma_max, B.tau_max, B.reach
     event_step, event_sigma, event_tau, event_pos = B.event_step, B.event_sigma, B.event_tau, B.event_pos
-    hist, rel_vel = B.hist, B.rel_vel
+    hist, rel_vel, law = B.hist, B.rel_vel, B.law
     chunk_bonds, chunk_particles = B.chunk_bonds, B.chunk_particles
     sum_force = B.sum_force
     sum_torque = B.sum_torque
@@ -220,7 +229,7 @@ def bond_loads(dt, step, update, contacts, breakage, P, B, bond_state, table, di
             width = min(chunk_bonds[c + 1], lo + BLOCK) - lo
             for k in range(width):  # unsigned indices: numba tests signed ones for wrap-around (contacts.py)
                 _gather_bond(np.uint64(lo + k), k, S, pos, vel, omega, radius, inv_mass, mat, bond_i, bond_j, bond_state,
-                             fn, fs, mn, mb, normal, bond_radius, kn, kt, hist, table, update)
+                             fn, fs, mn, mb, normal, bond_radius, kn, kt, law, hist, table, update)
             for k in range(width, BLOCK):  # a chunk's last block's spare columns: computed, never used
                 for row in range(N_BOND_INPUT_ROWS):
                     S[row, k] = 0.0
@@ -247,7 +256,7 @@ def bond_loads(dt, step, update, contacts, breakage, P, B, bond_state, table, di
                 if bonded:
                     nv = col3(S, Y_NV, k)
                     a_i = S[Y_AI, k]
-                    if S[Y_DIST, k] > reach[b]:  # contact radii no longer overlap (MODEL.md section 4: loss)
+                    if S[Y_DIST, k] > _reach(b, k, S, law, reach):  # contact radii apart (MODEL.md section 4: loss)
                         _retire(b, BOND_LOST, step, 0.0, 0.0, pos, i, a_i, nv, bond_state, event_step, event_sigma,
                                 event_tau, event_pos)
                         bonded = False
@@ -261,11 +270,11 @@ def bond_loads(dt, step, update, contacts, breakage, P, B, bond_state, table, di
                             rel_vel[b, d] = S[Y_VREL + d, k]
                         sigma = S[Y_SIGMA, k]
                         tau = S[Y_TAU, k]
-                        if breakage and sigma >= sigma_max[b]:
+                        if breakage and sigma >= (sigma_max[b] if law.shape[0] == 0 else law[LAW_SIGMA]):
                             _retire(b, BOND_TENSILE, step, sigma, tau, pos, i, a_i, nv, bond_state, event_step,
                                     event_sigma, event_tau, event_pos)
                             bonded = False
-                        elif breakage and tau >= tau_max[b]:
+                        elif breakage and tau >= (tau_max[b] if law.shape[0] == 0 else law[LAW_TAU]):
                             _retire(b, BOND_SHEAR, step, sigma, tau, pos, i, a_i, nv, bond_state, event_step,
                                     event_sigma, event_tau, event_pos)
                             bonded = False
@@ -274,6 +283,12 @@ def bond_loads(dt, step, update, contacts, breakage, P, B, bond_state, table, di
                           _kept(S, Y_CTI, Y_BTI, k, touching, bonded), _kept(S, Y_CTJ, Y_BTJ, k, touching, bonded),
                           S[Y_CWORK, k] if touching else 0.0, sum_force, sum_torque, sum_work, cross_force,
                           cross_torque, cross_work)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _reach(b, k, S, law, reach):
+    """Bond b's reach, the distance at which its contact radii part (column k has its radii)."""
+    return reach[b] if law.shape[0] == 0 else law[LAW_REACH] * (S[X_RI, k] + S[X_RJ, k])
 
 
 @njit(cache=True, error_model="numpy", inline="always")

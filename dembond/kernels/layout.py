@@ -32,11 +32,16 @@ Bonds = namedtuple("Bonds", [
     "rev_start", "rev_bond", "cross_end", "chunk_bonds", "chunk_particles", "i", "j", "state", "fn",
     "fs", "mn", "mb", "normal", "radius", "kn", "kt", "sigma_max", "tau_max", "reach", "rel_vel", "sum_force",
     "sum_torque", "sum_work", "cross_force", "cross_torque", "cross_work", "event_step", "event_sigma", "event_tau",
-    "event_pos", "damping", "damp_work", "hist"])
+    "event_pos", "damping", "damp_work", "hist", "law"])
 # hist: the spring of the bonded pair's own Hertz-Mindlin contact (the overlay), kept with the bond
 # so that bonded pairs never enter the contact search (unless FLAG_BONDED_IN_LIST); its normal is
 # the bond's `normal`, kept up to date while the pair is intact or touching. sum_work/cross_work:
 # the work that contact took out this step.
+# law: empty, or one set of properties for every bond (bonds formed without scatter, engine/bonding.py
+# bond_law): the bond pass then computes each bond's radius, stiffnesses, reach and strengths from
+# it and the particles' radii, the same bits as the per-bond arrays hold, without reading those.
+LAW_RADIUS, LAW_RATIO, LAW_KN, LAW_KT, LAW_SIGMA, LAW_TAU, LAW_REACH = range(7)
+N_LAW = 7
 
 # Wall motion: `v` is the velocity (constant motion) or the servo axis; `amp` an oscillation
 # amplitude (oscillating or oscillating servo walls); `param` is (start, -, -) for constant
@@ -58,4 +63,5 @@ FLAG_FRICTION = 2           # some friction coefficient is non-zero: tangential 
 FLAG_SPIN = 3               # something can create a torque: integrate the spins
 FLAG_GRAVITY = 4            # gravity is non-zero
 FLAG_EVERY_WALL = 5         # test every wall for every particle (else: the walls near it at the last rebuild)
-N_FLAGS = 6
+FLAG_BOND_ARRAYS = 6        # read each bond's radius, stiffnesses, reach, strengths (else: Bonds.law)
+N_FLAGS = 7

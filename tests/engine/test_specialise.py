@@ -14,8 +14,9 @@ import pytest
 from dembond.deck import load_deck
 from dembond.engine.setup import build_system
 from dembond.engine.specialise import skipped_work
-from dembond.kernels.layout import (FLAG_BONDED_IN_LIST, FLAG_BREAKAGE, FLAG_EVERY_WALL, FLAG_FRICTION, FLAG_GRAVITY,
-                                   FLAG_SPIN)
+from dembond.engine.system import System
+from dembond.kernels.layout import (FLAG_BOND_ARRAYS, FLAG_BONDED_IN_LIST, FLAG_BREAKAGE, FLAG_EVERY_WALL,
+                                   FLAG_FRICTION, FLAG_GRAVITY, FLAG_SPIN)
 
 BLOCK = """\
 name: block
@@ -56,6 +57,39 @@ time: {end: 1.0e-2}
 """
 
 
+# Polydisperse bonded packing (79 spheres of R = 0.3-0.6 mm, 196 bonds of radius 0.3 min(R_i, R_j)),
+# crushed until about 80 bonds break in 300 steps, in tension and in shear: the bond law must give
+# each bond the radius, reach and strengths of its own pair.
+POLY = """\
+name: poly
+seed: 3
+materials:
+  glass: {density: 2500.0, youngs_modulus: 7.0e10, poisson_ratio: 0.25}
+interactions:
+  - {materials: [glass, glass], restitution: 0.5, friction: 0.5}
+particles:
+  - material: glass
+    pack:
+      region: {box: {min: [0, 0, 0], max: [4.0e-3, 4.0e-3, 4.0e-3]}}
+      radius: {distribution: uniform, min: 3.0e-4, max: 6.0e-4}
+      solid_fraction: 0.50
+bonds:
+  normal_stiffness: 1.0e13
+  shear_stiffness: 4.0e12
+  radius_ratio: 0.3
+  normal_strength: 1.0e7
+  shear_strength: 0.6e7
+groups:
+  - {name: bottom, region: {box: {min: [-1, -1, -1], max: [1, 1, 6.0e-4]}}, motion: fixed}
+  - {name: top, region: {box: {min: [-1, -1, 3.4e-3], max: [1, 1, 1]}}, motion: {velocity: [0.3, 0.2, -2.0]}}
+time: {end: 1.0e-5, dt: 2.0e-8}
+"""
+
+
+def _with_bond_line(text, line):
+    return text.replace("  shear_stiffness: 4.0e12\n", f"  shear_stiffness: 4.0e12\n  {line}\n")
+
+
 def _system(tmp_path, text, general_flag=None):
     path = tmp_path / "deck.yaml"
     path.write_text(text)
@@ -80,6 +114,10 @@ def test_setup_chooses_the_flags_from_the_deck(tmp_path):
     assert (block[FLAG_BONDED_IN_LIST], block[FLAG_BREAKAGE], block[FLAG_FRICTION], block[FLAG_SPIN],
             block[FLAG_GRAVITY]) == (0, 1, 1, 1, 0)
     assert _system(tmp_path, BLOCK.format(strength=".inf", damping=0.7)).kernel_flags[FLAG_BREAKAGE] == 0
+    assert block[FLAG_BOND_ARRAYS] == 0, "bonds without scatter share one law"
+    scattered = _system(tmp_path, _with_bond_line(BLOCK.format(strength="1.0e7", damping=0.7),
+                                                  "scatter: {strength: {distribution: uniform, range: 0.2}}"))
+    assert scattered.kernel_flags[FLAG_BOND_ARRAYS] == 1, "scattered strengths are read per bond"
     bed = _system(tmp_path, BED).kernel_flags
     assert (bed[FLAG_FRICTION], bed[FLAG_SPIN], bed[FLAG_GRAVITY]) == (0, 0, 1)
     rolling = _system(tmp_path, BED.replace("friction: 0.0}", "friction: 0.0, rolling_friction: 0.1}")).kernel_flags
@@ -112,10 +150,31 @@ def test_bonded_contacts_with_their_bonds_match_the_contact_list(tmp_path):
     (BED, FLAG_FRICTION, 3000),
     (BED, FLAG_SPIN, 3000),
     (BED, FLAG_EVERY_WALL, 3000),
-], ids=["no-breakage-tests", "no-gravity", "no-tangential-history", "no-spin-integration", "walls-where-near"])
+    (POLY, FLAG_BOND_ARRAYS, 300),
+    (POLY.replace("radius_ratio: 0.3", "radius: 2.0e-4"), FLAG_BOND_ARRAYS, 300),
+], ids=["no-breakage-tests", "no-gravity", "no-tangential-history", "no-spin-integration", "walls-where-near",
+        "bond-law-radius-ratio", "bond-law-fixed-radius"])
 def test_skipped_work_changes_no_bit(tmp_path, text, flag, steps):
     specialised, general = _pair(tmp_path, text, flag, steps)
     for name in ("pos", "vel", "omega", "force", "bond_state", "bond_fn", "bond_fs", "hist", "wall_hist",
                  "wall_force", "energy"):
         np.testing.assert_array_equal(getattr(specialised, name), getattr(general, name), err_msg=name)
     assert specialised.rebuilds > 1 or text is not BED, "the bed must rebuild its list (history carry)"
+    if flag == FLAG_BOND_ARRAYS:  # the law's strengths and radii must decide breaks
+        assert np.any(specialised.bond_state != 0), "the block must break bonds"
+
+
+def test_a_checkpoint_from_before_the_bond_law_resumes_on_the_bond_arrays(tmp_path):
+    """Checkpoints before 2026-12-15 hold 6 flags and no bond law: they resume reading each bond's
+    properties from its arrays, with the results of the run that computes them from the law."""
+    system = _system(tmp_path, POLY)
+    system.run(100)
+    old = {name: value for name, value in system.state_arrays().items() if name != "bond_law"}
+    old["kernel_flags"] = old["kernel_flags"][:6]
+    restored = System.from_state(old, system.state_scalars())
+    assert restored.kernel_flags[FLAG_BOND_ARRAYS] == 1 and restored._bonds.law.shape[0] == 0
+    assert system._bonds.law.shape[0] != 0
+    for run in (system, restored):
+        run.run(200)
+    for name in ("pos", "omega", "bond_state", "bond_fs"):
+        np.testing.assert_array_equal(getattr(restored, name), getattr(system, name), err_msg=name)

@@ -127,7 +127,8 @@ def _assert_summed_as_laid_out(batch, force, torque_i, torque_j, work, with_work
 
 def test_each_bond_gets_the_result_it_gets_alone(tmp_path):
     system = _crushed_block(tmp_path)
-    bonds = _chunked(system, system._bonds)
+    # the per-bond property arrays (no bond law), edited below so that bonds retire in every way
+    bonds = _chunked(system, system._bonds._replace(law=system._bonds.law[:0]))
     m = bonds.i.shape[0]
     assert m > 3 * BLOCK and m % BLOCK != 0, "the scene must fill several blocks and leave a partial one"
     # make this step retire bonds in every way: lost (reach below the distance), tensile, shear
