@@ -16,6 +16,7 @@ from .contacts import (BLOCK, N_INPUT_ROWS, STRIDE, X_BETA, X_DX, X_ESTAR, X_GST
                        X_INV_MJ, X_MU_R, X_MU_S, X_RI, X_RJ, X_VI, X_VJ, X_WI, X_WJ, add_loads, check_overlap,
                        clear_sums, col3, contact_math, effective_mass, gather_contact, set3)
 from .layout import LAW_KN, LAW_KT, LAW_RADIUS, LAW_RATIO, LAW_REACH, LAW_SIGMA, LAW_TAU
+from .prefetch import prefetch
 from .vector import carry_by, cos_sin, cross, dot
 
 BOND_INTACT = 0
@@ -41,6 +42,10 @@ Y_CF, Y_CTI, Y_CTJ, Y_HIST, Y_BF, Y_BTI, Y_BTJ, Y_FS, Y_MB, Y_VREL = range(52, 8
 Y_CWORK, Y_AI, Y_FN, Y_MN, Y_SIGMA, Y_TAU = range(82, 88)
 N_ROWS = 88
 assert N_BOND_INPUT_ROWS == Y_NV
+# bond_loads asks for each bond array's row this many bonds ahead (kernels/prefetch.py; measured at
+# 64,000 spheres, one thread: 64 ahead 66 ns per bond, 128 63.5, 256 65.6, 512 74.5, none 70). The
+# damping pass, with six bond arrays, gained nothing from it (three rounds, one thread).
+AHEAD = 2 * BLOCK
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -120,6 +125,29 @@ def _gather_bond(b, k, X, pos, vel, omega, radius, inv_mass, mat, bond_i, bond_j
         X[X_KN, k] = law[LAW_KN]
         X[X_KT, k] = law[LAW_KT]
     X[X_INTACT, k] = 1.0 if update and state[b] == BOND_INTACT else 0.0
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _prefetch_bond(b, bond_i, bond_j, state, fn, fs, mn, mb, normal, hist, rel_vel, bond_radius, kn, kt, sigma_max,
+                   tau_max, reach, law):
+    """Ask for the rows of bond b that bond_loads reads or writes (the property arrays without a law)."""
+    prefetch(bond_i, b)
+    prefetch(bond_j, b)
+    prefetch(state, b)
+    prefetch(fn, b)
+    prefetch(mn, b)
+    prefetch(fs, b)
+    prefetch(mb, b)
+    prefetch(normal, b)
+    prefetch(hist, b)
+    prefetch(rel_vel, b)
+    if law.shape[0] == 0:
+        prefetch(bond_radius, b)
+        prefetch(kn, b)
+        prefetch(kt, b)
+        prefetch(sigma_max, b)
+        prefetch(tau_max, b)
+        prefetch(reach, b)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -218,6 +246,7 @@ def bond_loads(dt, step, update, contacts, breakage, P, B, bond_state, table, di
     sum_force = B.sum_force
     sum_torque = B.sum_torque
     sum_work = B.sum_work
+    last_bond = bond_i.shape[0] - 1
     cross_force = B.cross_force
     cross_torque = B.cross_torque
     cross_work = B.cross_work
@@ -228,6 +257,8 @@ def bond_loads(dt, step, update, contacts, breakage, P, B, bond_state, table, di
         for lo in range(chunk_bonds[c], chunk_bonds[c + 1], BLOCK):
             width = min(chunk_bonds[c + 1], lo + BLOCK) - lo
             for k in range(width):  # unsigned indices: numba tests signed ones for wrap-around (contacts.py)
+                _prefetch_bond(min(lo + k + AHEAD, last_bond), bond_i, bond_j, bond_state, fn, fs, mn, mb, normal,
+                               hist, rel_vel, bond_radius, kn, kt, sigma_max, tau_max, reach, law)
                 _gather_bond(np.uint64(lo + k), k, S, pos, vel, omega, radius, inv_mass, mat, bond_i, bond_j, bond_state,
                              fn, fs, mn, mb, normal, bond_radius, kn, kt, law, hist, table, update)
             for k in range(width, BLOCK):  # a chunk's last block's spare columns: computed, never used
