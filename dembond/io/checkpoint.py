@@ -32,8 +32,9 @@ class NonFiniteStateError(ValueError):
 
 
 # Arrays (by the last component of their name) in which an infinity is a legitimate value: the
-# strengths of unbreakable bonds (`normal_strength: .inf`). NaN is refused everywhere.
-MAY_BE_INFINITE = frozenset({"bond_sigma_max", "bond_tau_max"})
+# strengths of unbreakable bonds (`normal_strength: .inf`), per bond and in the bonds' shared law
+# (its other entries come from the deck, validated finite). NaN is refused everywhere.
+MAY_BE_INFINITE = frozenset({"bond_sigma_max", "bond_tau_max", "bond_law"})
 
 
 def check_finite(arrays: dict[str, np.ndarray], may_be_infinite=MAY_BE_INFINITE) -> None:
