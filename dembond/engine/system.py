@@ -171,7 +171,6 @@ class System:
         bond_rev_start, bond_rev = reverse_index(n, bond_start, self.bond_j)
         blocks = make_blocks(n)
         nb = blocks.shape[0] - 1
-        no_law = self.bond_law[:0]
         self._particles = Particles(self.pos, self.vel, self.omega, self.force, self.torque, self.radius,
                                     self.mass, self.inv_mass, self.inv_inertia, self.mat, self.driven,
                                     self.drive_vel, self.f_ext, self.t_ext, self.x_ref, self.energy)
@@ -191,7 +190,8 @@ class System:
                             np.zeros((summed, 3)), np.zeros((summed, 3)), np.zeros(summed), np.zeros((nbond, 3)),
                             np.zeros((nbond, 3)), np.zeros(nbond), self.bond_event_step, self.bond_event_sigma,
                             self.bond_event_tau, self.bond_event_pos, self.bond_damping, self.bond_damp_work,
-                            self.bond_hist, self.bond_law if self.kernel_flags[FLAG_BOND_ARRAYS] == 0 else no_law)
+                            self.bond_hist,
+                            self.bond_law if self.kernel_flags[FLAG_BOND_ARRAYS] == 0 else self.bond_law[:0])
         self._walls = Walls(self.wall_motion, self.wall_p0, self.wall_v, self.wall_amp, self.wall_param,
                             self.wall_kind, self.wall_normal, self.wall_radius, self.wall_length, np.zeros((nw, 3)),
                             np.zeros((nw, 3)), np.zeros((nw, 3)),

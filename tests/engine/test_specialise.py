@@ -86,6 +86,13 @@ time: {end: 1.0e-5, dt: 2.0e-8}
 """
 
 
+# The same packing, unbreakable, its top pulled up at 20 m/s: 7 bonds are lost in 300 steps, at the
+# law's reach.
+UNBREAKABLE_PULLED = (POLY.replace("normal_strength: 1.0e7", "normal_strength: .inf")
+                      .replace("shear_strength: 0.6e7", "shear_strength: .inf")
+                      .replace("velocity: [0.3, 0.2, -2.0]", "velocity: [0.0, 0.0, 20.0]"))
+
+
 def _with_bond_line(text, line):
     return text.replace("  shear_stiffness: 4.0e12\n", f"  shear_stiffness: 4.0e12\n  {line}\n")
 
@@ -152,16 +159,17 @@ def test_bonded_contacts_with_their_bonds_match_the_contact_list(tmp_path):
     (BED, FLAG_EVERY_WALL, 3000),
     (POLY, FLAG_BOND_ARRAYS, 300),
     (POLY.replace("radius_ratio: 0.3", "radius: 2.0e-4"), FLAG_BOND_ARRAYS, 300),
+    (UNBREAKABLE_PULLED, FLAG_BOND_ARRAYS, 300),
 ], ids=["no-breakage-tests", "no-gravity", "no-tangential-history", "no-spin-integration", "walls-where-near",
-        "bond-law-radius-ratio", "bond-law-fixed-radius"])
+        "bond-law-radius-ratio", "bond-law-fixed-radius", "bond-law-reach"])
 def test_skipped_work_changes_no_bit(tmp_path, text, flag, steps):
     specialised, general = _pair(tmp_path, text, flag, steps)
     for name in ("pos", "vel", "omega", "force", "bond_state", "bond_fn", "bond_fs", "hist", "wall_hist",
                  "wall_force", "energy"):
         np.testing.assert_array_equal(getattr(specialised, name), getattr(general, name), err_msg=name)
     assert specialised.rebuilds > 1 or text is not BED, "the bed must rebuild its list (history carry)"
-    if flag == FLAG_BOND_ARRAYS:  # the law's strengths and radii must decide breaks
-        assert np.any(specialised.bond_state != 0), "the block must break bonds"
+    if flag == FLAG_BOND_ARRAYS:  # the law's strengths, radii and reach must decide breaks and losses
+        assert np.any(specialised.bond_state != 0), "the packing must break or lose bonds"
 
 
 def test_a_checkpoint_from_before_the_bond_law_resumes_on_the_bond_arrays(tmp_path):
