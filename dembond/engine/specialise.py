@@ -11,14 +11,15 @@ import numpy as np
 
 from ..kernels.hertz import COL_MU_R, COL_MU_S
 from ..kernels.layout import (FLAG_BOND_ARRAYS, FLAG_BONDED_IN_LIST, FLAG_BREAKAGE, FLAG_EVERY_WALL, FLAG_FRICTION,
-                              FLAG_GRAVITY, FLAG_SPIN, N_FLAGS)
+                              FLAG_GRAVITY, FLAG_ROLLING, FLAG_SPIN, N_FLAGS)
 from .bonding import bond_law
 
 
 # Names of the work each flag switches on, for `dembond bench --general` (one specialisation off at a time).
 FLAG_NAMES = {FLAG_BONDED_IN_LIST: "bonded-pair-search", FLAG_BREAKAGE: "strength-tests",
               FLAG_FRICTION: "tangential-history", FLAG_SPIN: "spin-integration", FLAG_GRAVITY: "gravity",
-              FLAG_EVERY_WALL: "far-wall-tests", FLAG_BOND_ARRAYS: "per-bond-properties"}
+              FLAG_EVERY_WALL: "far-wall-tests", FLAG_BOND_ARRAYS: "per-bond-properties",
+              FLAG_ROLLING: "rolling-torques"}
 
 
 def scene_flags(deck, system, general=False):
@@ -42,6 +43,7 @@ def scene_flags(deck, system, general=False):
     # own torques; without any of them every spin keeps its initial value.
     flags[FLAG_SPIN] = int(friction or rolling or bonds is not None or bool(np.any(system.t_ext != 0.0)))
     flags[FLAG_GRAVITY] = int(bool(np.any(system.gravity != 0.0)))
+    flags[FLAG_ROLLING] = int(rolling)  # (a wall's rolling torque is tested per contact, as before)
     # A fixed wall is only tested for the particles that were near it at the last list rebuild.
     flags[FLAG_EVERY_WALL] = int(len(deck.walls) == 0)
     # Bonds formed without scatter share one radius rule, stiffnesses, strengths and reach.

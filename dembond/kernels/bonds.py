@@ -179,7 +179,7 @@ def _carry_trig(k, S):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _bonded_pair_math(k, S, dt):
+def _bonded_pair_math(k, S, dt, rolling):
     """Column k of a block: the pair's Hertz-Mindlin contact and its bond's step."""
     nv = col3(S, Y_NV, k)
     ri = S[X_RI, k]
@@ -193,7 +193,7 @@ def _bonded_pair_math(k, S, dt):
     force, t_i, t_j, work, spring = contact_math(
         nv, delta, ri, rj, vi, vj, wi, wj, S[X_INV_MI, k], S[X_INV_MJ, k], S[X_ESTAR, k], S[X_GSTAR, k],
         S[X_BETA, k], S[X_MU_S, k], S[X_MU_R, k], col3(S, X_HIST, k), col3(S, X_HIST_NORMAL, k), 2.0 * phi,
-        S[Y_COS2, k], S[Y_SIN2, k], dt)
+        S[Y_COS2, k], S[Y_SIN2, k], dt, rolling)
     a_i = ri - 0.5 * delta
     a_j = rj - 0.5 * delta
     f_n, m_n, s, m, v_rel, sigma, tau = bond_math(
@@ -221,7 +221,7 @@ def _bonded_pair_math(k, S, dt):
 
 
 @njit(cache=True, error_model="numpy", parallel=True)
-def bond_loads(dt, step, update, contacts, breakage, P, B, bond_state, table, diag):
+def bond_loads(dt, step, update, contacts, breakage, rolling, P, B, bond_state, table, diag):
     """Sum every bonded pair's loads this step; with `update`, advance the intact bonds first.
 
     Chunk by chunk (kernels/layout.py Bonds): sum_force/sum_torque/sum_work of each particle get
@@ -232,7 +232,8 @@ def bond_loads(dt, step, update, contacts, breakage, P, B, bond_state, table, di
     kick). A bond that breaks or is lost records the event and carries no load.
     `contacts`: the pair's Hertz-Mindlin contact (the overlay, MODEL.md section 4) is evaluated
     here, with its spring in B.hist, bonded or broken: bonded pairs stay out of the contact list.
-    `breakage` False skips the strength tests (every strength infinite). With a B.law (bonds formed
+    `breakage` False skips the strength tests (every strength infinite), `rolling` False the
+    overlay's rolling torques (no rolling friction). With a B.law (bonds formed
     without scatter) the per-bond radius, stiffness, reach and strength arrays are not read: each
     bond's values are computed from the law and its particles' radii. bond_state is B.state,
     passed on its own: numba (0.6x) lost the writes to it when it was unpacked from the bundle.
@@ -268,8 +269,12 @@ def bond_loads(dt, step, update, contacts, breakage, P, B, bond_state, table, di
                 _pair_geometry(k, S, dt)
             for k in range(width):
                 _carry_trig(k, S)
-            for k in range(BLOCK):
-                _bonded_pair_math(k, S, dt)
+            if rolling:  # two copies of the loop, each with rolling a literal (contacts.py contact_math)
+                for k in range(BLOCK):
+                    _bonded_pair_math(k, S, dt, True)
+            else:
+                for k in range(BLOCK):
+                    _bonded_pair_math(k, S, dt, False)
             for k in range(width):
                 b = np.uint64(lo + k)
                 i = np.uint64(bond_i[b])

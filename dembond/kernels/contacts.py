@@ -44,11 +44,13 @@ def _work_taken(f_damp_n, nv, f_t, v_rel, roll_a, w_a, roll_b, w_b, dt):
 
 @njit(cache=True, error_model="numpy", inline="always")
 def contact_math(nv, delta, ri, rj, vi, vj, wi, wj, inv_mi, inv_mj, e_star, g_star, beta, mu_s, mu_r, s, n_old,
-                 phi, cos_phi, sin_phi, dt):
+                 phi, cos_phi, sin_phi, dt, rolling):
     """Hertz-Mindlin loads of a touching pair (i, j) (delta > 0), without side effects, so that a
     block of pairs vectorises (kernels/bonds.py). nv is the unit normal from i to j, s the contact
     spring last stored with normal n_old, phi = (w_i + w_j)/2 . n dt its carry angle with cos_phi
-    and sin_phi (used with friction only). Returns the force on j (on i: minus it), the torques on
+    and sin_phi (used with friction only). rolling False: no pair has rolling friction, and the
+    rolling torques are left out (a literal: a block's loop then has no root nor division for them;
+    adding the zero they would be keeps the same bits). Returns the force on j (on i: minus it), the torques on
     i and j, the work the non-Hertzian part of the loads (normal damping, tangential force,
     rolling resistance) takes out of the pair this step (MODEL.md 2, 3 and 9), and the new spring."""
     a_i = ri - 0.5 * delta
@@ -67,8 +69,8 @@ def contact_math(nv, delta, ri, rj, vi, vj, wi, wj, inv_mi, inv_mj, e_star, g_st
     f_n, f_nh, f_t, s, _ = hertz_mindlin(delta, nv, v_rel, r_star, m_star, e_star, g_star, beta, mu_s, s, dt)
     force = (f_n * nv[0] + f_t[0], f_n * nv[1] + f_t[1], f_n * nv[2] + f_t[2])
     nxf = cross(nv, f_t)
-    roll_i = rolling_torque(mu_r, f_nh, a_i, wi)
-    roll_j = rolling_torque(mu_r, f_nh, a_j, wj)
+    roll_i = rolling_torque(mu_r, f_nh, a_i, wi) if rolling else (0.0, 0.0, 0.0)
+    roll_j = rolling_torque(mu_r, f_nh, a_j, wj) if rolling else (0.0, 0.0, 0.0)
     t_i = (-a_i * nxf[0] + roll_i[0], -a_i * nxf[1] + roll_i[1], -a_i * nxf[2] + roll_i[2])
     t_j = (-a_j * nxf[0] + roll_j[0], -a_j * nxf[1] + roll_j[1], -a_j * nxf[2] + roll_j[2])
     return force, t_i, t_j, _work_taken(f_n - f_nh, nv, f_t, v_rel, roll_i, wi, roll_j, wj, dt), s
@@ -203,13 +205,13 @@ def _contact_trig(k, S):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _block_contact(k, S, dt):
+def _block_contact(k, S, dt, rolling):
     """Column k of a block: contact_math of the touching pair."""
     force, t_i, t_j, work, s = contact_math(
         col3(S, Y_NV, k), S[Y_DELTA, k], S[X_RI, k], S[X_RJ, k], col3(S, X_VI, k), col3(S, X_VJ, k),
         col3(S, X_WI, k), col3(S, X_WJ, k), S[X_INV_MI, k], S[X_INV_MJ, k], S[X_ESTAR, k], S[X_GSTAR, k],
         S[X_BETA, k], S[X_MU_S, k], S[X_MU_R, k], col3(S, X_HIST, k), col3(S, X_HIST_NORMAL, k), S[Y_PHI, k],
-        S[Y_COS, k], S[Y_SIN, k], dt)
+        S[Y_COS, k], S[Y_SIN, k], dt, rolling)
     set3(S, Y_FORCE, k, force)
     set3(S, Y_TI, k, t_i)
     set3(S, Y_TJ, k, t_j)
@@ -220,7 +222,7 @@ def _block_contact(k, S, dt):
 @njit(cache=True, error_model="numpy", parallel=True)
 def pair_loads(pos, vel, omega, radius, inv_mass, mat, row_start, nbr, chunk_particles, chunk_pairs, hist,
                hist_normal, table, dt, sum_force, sum_torque, sum_work, cross_force, cross_torque, cross_work,
-               touching, diag):
+               touching, diag, rolling):
     """Hertz-Mindlin loads of every listed pair (contact_math for the touching ones), bit for bit
     as a pair-by-pair loop gives them (the same arithmetic in the same order), summed chunk by
     chunk as the bonds' are (kernels/layout.py Pairs): sum_force/sum_torque/sum_work of each
@@ -228,7 +230,8 @@ def pair_loads(pos, vel, omega, radius, inv_mass, mat, row_start, nbr, chunk_par
     crossing pair's loads on j go to cross_force/cross_torque/cross_work.
 
     touching[p] says whether pair p touches; a pair that came apart drops its spring, and its
-    cross_* entries are skipped by gather_loads. An empty list has empty sums: nothing to do."""
+    cross_* entries are skipped by gather_loads. An empty list has empty sums: nothing to do.
+    rolling False: no pair has rolling friction (contact_math)."""
     if sum_force.shape[0] == 0:
         return
     for c in prange(chunk_pairs.shape[0] - 1):
@@ -272,8 +275,12 @@ def pair_loads(pos, vel, omega, radius, inv_mass, mat, row_start, nbr, chunk_par
                 _contact_geometry(k, S, dt)
             for k in range(width):
                 _contact_trig(k, S)
-            for k in range(BLOCK):
-                _block_contact(k, S, dt)
+            if rolling:  # two copies of the loop, each with rolling a literal (contact_math)
+                for k in range(BLOCK):
+                    _block_contact(k, S, dt, True)
+            else:
+                for k in range(BLOCK):
+                    _block_contact(k, S, dt, False)
             for k in range(width):
                 q = col_p[k]
                 ci = col_i[k]

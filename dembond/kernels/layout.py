@@ -64,4 +64,5 @@ FLAG_SPIN = 3               # something can create a torque: integrate the spins
 FLAG_GRAVITY = 4            # gravity is non-zero
 FLAG_EVERY_WALL = 5         # test every wall for every particle (else: the walls near it at the last rebuild)
 FLAG_BOND_ARRAYS = 6        # read each bond's radius, stiffnesses, reach, strengths (else: Bonds.law)
-N_FLAGS = 7
+FLAG_ROLLING = 7            # some rolling friction coefficient is non-zero: rolling torques
+N_FLAGS = 8

@@ -14,7 +14,7 @@ from numba import njit, prange
 from .bonds import bond_damping, bond_loads
 from .contacts import STATUS_OK, STATUS_REBUILD, STATUS_UNSTABLE, pair_loads, wall_contact, wall_geometry
 from .layout import (ENERGY_CONTACT, ENERGY_DRIVE, ENERGY_LOAD, ENERGY_PARTICLE_DAMPING, FLAG_BONDED_IN_LIST,
-                     FLAG_BREAKAGE, FLAG_GRAVITY, FLAG_SPIN)
+                     FLAG_BREAKAGE, FLAG_GRAVITY, FLAG_ROLLING, FLAG_SPIN)
 
 # wall motion kinds (MODEL.md section 7)
 MOTION_FIXED = 0
@@ -356,10 +356,10 @@ def _loads(dt, step, gravity, damp_t, damp_r, half_skin, kick, drift_next, P, C,
     """Loads at the current positions (half-step velocities), damping, and the kicks."""
     pair_loads(P.pos, P.vel, P.omega, P.radius, P.inv_mass, P.mat, C.row_start, C.nbr, C.chunk_particles,
                C.chunk_pairs, C.hist, C.hist_normal, C.table, dt, C.sum_force, C.sum_torque, C.sum_work,
-               C.cross_force, C.cross_torque, C.cross_work, C.touching, K.diag)
+               C.cross_force, C.cross_torque, C.cross_work, C.touching, K.diag, K.flags[FLAG_ROLLING] != 0)
     if B.i.shape[0] > 0:  # the start of a run (no kick) sees the bonded pairs' contacts only
-        bond_loads(dt, step, kick, K.flags[FLAG_BONDED_IN_LIST] == 0, K.flags[FLAG_BREAKAGE] != 0, P, B, B.state, C.table,
-                   K.diag)
+        bond_loads(dt, step, kick, K.flags[FLAG_BONDED_IN_LIST] == 0, K.flags[FLAG_BREAKAGE] != 0,
+                   K.flags[FLAG_ROLLING] != 0, P, B, B.state, C.table, K.diag)
     bond_damped = B.i.shape[0] > 0 and (B.damping[0] != 0.0 or B.damping[1] != 0.0)
     gather_loads(dt, gravity, kick, not bond_damped, drift_next, half_skin, damp_t, damp_r, P, C, B, W, K)
     _sum_blocks(K.blk_wf, W.force)

@@ -16,7 +16,7 @@ from dembond.engine.setup import build_system
 from dembond.engine.specialise import skipped_work
 from dembond.engine.system import System
 from dembond.kernels.layout import (FLAG_BOND_ARRAYS, FLAG_BONDED_IN_LIST, FLAG_BREAKAGE, FLAG_EVERY_WALL,
-                                   FLAG_FRICTION, FLAG_GRAVITY, FLAG_SPIN)
+                                   FLAG_FRICTION, FLAG_GRAVITY, FLAG_ROLLING, FLAG_SPIN)
 
 BLOCK = """\
 name: block
@@ -93,6 +93,11 @@ UNBREAKABLE_PULLED = (POLY.replace("normal_strength: 1.0e7", "normal_strength: .
                       .replace("velocity: [0.3, 0.2, -2.0]", "velocity: [0.0, 0.0, 20.0]"))
 
 
+# The bed with friction: spinning spheres in the contact list (the bonded block has its contacts
+# evaluated with the bonds).
+FRICTIONAL_BED = BED.replace("friction: 0.0}", "friction: 0.5}")
+
+
 def _with_bond_line(text, line):
     return text.replace("  shear_stiffness: 4.0e12\n", f"  shear_stiffness: 4.0e12\n  {line}\n")
 
@@ -129,10 +134,11 @@ def test_setup_chooses_the_flags_from_the_deck(tmp_path):
     assert (bed[FLAG_FRICTION], bed[FLAG_SPIN], bed[FLAG_GRAVITY]) == (0, 0, 1)
     rolling = _system(tmp_path, BED.replace("friction: 0.0}", "friction: 0.0, rolling_friction: 0.1}")).kernel_flags
     assert rolling[FLAG_SPIN] == 1, "rolling resistance makes torques"
+    assert rolling[FLAG_ROLLING] == 1 and bed[FLAG_ROLLING] == 0 and block[FLAG_ROLLING] == 0
     path = tmp_path / "bed.yaml"
     path.write_text(BED)
     one_off, _ = build_system(load_deck(path), general_kernels=["spin-integration"])  # as bench --general
-    assert skipped_work(one_off.kernel_flags) == ["tangential-history", "far-wall-tests"]
+    assert skipped_work(one_off.kernel_flags) == ["tangential-history", "far-wall-tests", "rolling-torques"]
 
 
 def test_bonded_contacts_with_their_bonds_match_the_contact_list(tmp_path):
@@ -160,8 +166,11 @@ def test_bonded_contacts_with_their_bonds_match_the_contact_list(tmp_path):
     (POLY, FLAG_BOND_ARRAYS, 300),
     (POLY.replace("radius_ratio: 0.3", "radius: 2.0e-4"), FLAG_BOND_ARRAYS, 300),
     (UNBREAKABLE_PULLED, FLAG_BOND_ARRAYS, 300),
+    (BLOCK.format(strength="1.0e7", damping=0.7), FLAG_ROLLING, 300),
+    (FRICTIONAL_BED, FLAG_ROLLING, 3000),
 ], ids=["no-breakage-tests", "no-gravity", "no-tangential-history", "no-spin-integration", "walls-where-near",
-        "bond-law-radius-ratio", "bond-law-fixed-radius", "bond-law-reach"])
+        "bond-law-radius-ratio", "bond-law-fixed-radius", "bond-law-reach", "no-rolling-torques-bonded",
+        "no-rolling-torques-listed"])
 def test_skipped_work_changes_no_bit(tmp_path, text, flag, steps):
     specialised, general = _pair(tmp_path, text, flag, steps)
     for name in ("pos", "vel", "omega", "force", "bond_state", "bond_fn", "bond_fs", "hist", "wall_hist",

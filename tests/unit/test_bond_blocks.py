@@ -79,7 +79,7 @@ def _alone(system, bonds, b):
 def _bond_step(system, bonds):
     diag = np.array([0, -1, -1], np.int64)
     contacts = system.kernel_flags[FLAG_BONDED_IN_LIST] == 0
-    bond_loads(system.dt, 601, True, contacts, True, system._particles, bonds, bonds.state, system.table, diag)
+    bond_loads(system.dt, 601, True, contacts, True, True, system._particles, bonds, bonds.state, system.table, diag)
 
 
 def _damping_step(system, bonds):

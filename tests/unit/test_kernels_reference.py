@@ -325,7 +325,7 @@ def test_pair_loads_against_reference(seed):
     diag = np.array([0, -1, -1], np.int64)
     pair_loads(sc["pos"], sc["vel"], sc["omega"], sc["radius"], sc["inv_mass"], sc["mat"], sc["row_start"],
                sc["nbr"], np.arange(n + 1), sc["row_start"], hist, hist_normal, table, sc["dt"], sum_f, sum_t,
-               np.zeros(n), pf, ptj, np.zeros(npair), touching, diag)
+               np.zeros(n), pf, ptj, np.zeros(npair), touching, diag, True)
     assert list(diag) == [0, -1, -1]
 
     want = {k: np.zeros((npair, 3)) for k in ("f", "ti", "tj", "s", "n")}
@@ -404,7 +404,7 @@ def test_pair_loads_rotation_is_objective():
     row_start = np.array([0, 1, 1], np.int64)
     pair_loads(pos, vel, omega, radius, inv_mass, mat, row_start, np.array([1], np.int64), np.array([0, 2]),
                row_start[[0, 2]], hist, hist_normal, table, dt, *sums, *crossing, np.zeros(1, np.bool_),
-               np.array([0, -1, -1], np.int64))
+               np.array([0, -1, -1], np.int64), True)
     # a rigid rotation has v_rel = 0 at the contact point, so the spring is just carried: it must equal
     # s0 (the rotation across n is exact, the spin about n is the mean spin); up to O(dt^2) of the split
     # rotation, which is ~ (|spin| dt)^2 relative

@@ -67,7 +67,7 @@ def touching_loads(i, j, p, nv, delta, wi, wj, phi, vel, radius, inv_mass, mat, 
         nv, delta, radius[i], radius[j], (vel[i, 0], vel[i, 1], vel[i, 2]), (vel[j, 0], vel[j, 1], vel[j, 2]),
         wi, wj, inv_mass[i], inv_mass[j], table[mi, mj, COL_ESTAR], table[mi, mj, COL_GSTAR],
         table[mi, mj, COL_BETA], mu_s, table[mi, mj, COL_MU_R], (hist[p, 0], hist[p, 1], hist[p, 2]),
-        (hist_normal[p, 0], hist_normal[p, 1], hist_normal[p, 2]), phi, cos_phi, sin_phi, dt)
+        (hist_normal[p, 0], hist_normal[p, 1], hist_normal[p, 2]), phi, cos_phi, sin_phi, dt, True)
     for d in range(3):
         hist[p, d] = s[d]
         hist_normal[p, d] = nv[d]
@@ -158,7 +158,7 @@ def chunked(state, chunk_particles):
     pair_loads(s["pos"], s["vel"], s["omega"], s["radius"], s["inv_mass"], s["mat"], s["row_start"], s["nbr"],
                chunk_particles, s["row_start"][chunk_particles], s["hist"], s["hist_normal"], s["table"], s["dt"],
                out["sum_force"], out["sum_torque"], out["sum_work"], out["cross_force"], out["cross_torque"],
-               out["cross_work"], s["touching"], s["diag"])
+               out["cross_work"], s["touching"], s["diag"], True)
     return {**{k: s[k] for k in OUTPUTS}, **out}
 
 
