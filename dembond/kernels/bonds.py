@@ -17,7 +17,7 @@ from .contacts import (BLOCK, N_INPUT_ROWS, STRIDE, X_BETA, X_DX, X_ESTAR, X_GST
                        clear_sums, col3, contact_math, effective_mass, gather_contact, set3)
 from .layout import LAW_KN, LAW_KT, LAW_RADIUS, LAW_RATIO, LAW_REACH, LAW_SIGMA, LAW_TAU
 from .prefetch import prefetch
-from .vector import carry_by, cos_sin, cross, dot
+from .vector import SERIES_LIMIT, carry_by, cos_sin, cos_sin_series, cross, dot
 
 BOND_INTACT = 0
 BOND_TENSILE = 1
@@ -165,6 +165,16 @@ def _pair_geometry(k, S, dt):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
+def _carry_trig_series(k, S):
+    """_carry_trig of an intact bond whose carry angle lies below SERIES_LIMIT."""
+    cos_phi, sin_phi = cos_sin_series(S[Y_PHI, k])
+    S[Y_COS, k] = cos_phi
+    S[Y_SIN, k] = sin_phi
+    S[Y_COS2, k] = 1.0 - 2.0 * sin_phi * sin_phi
+    S[Y_SIN2, k] = 2.0 * sin_phi * cos_phi
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def _carry_trig(k, S):
     """Cosine and sine of phi (the bond's carries) and of 2 phi (the contact's): from phi's for an
     intact bond, as in the general contact path otherwise."""
@@ -267,8 +277,11 @@ def bond_loads(dt, step, update, contacts, breakage, rolling, P, B, bond_state, 
                     S[row, k] = 0.0
             for k in range(BLOCK):
                 _pair_geometry(k, S, dt)
+            for k in range(BLOCK):  # the series, as for nearly every bond: this loop vectorises
+                _carry_trig_series(k, S)
             for k in range(width):
-                _carry_trig(k, S)
+                if S[X_INTACT, k] == 0.0 or not abs(S[Y_PHI, k]) < SERIES_LIMIT:
+                    _carry_trig(k, S)
             if rolling:  # two copies of the loop, each with rolling a literal (contacts.py contact_math)
                 for k in range(BLOCK):
                     _bonded_pair_math(k, S, dt, True)

@@ -30,15 +30,24 @@ def carry_tangential(s, n_old, n, spin_n, dt):
     return carry_by(s, c, cross(n_old, n), 1.0 / (1.0 + c), n, phi, cos_phi, sin_phi)
 
 
+SERIES_LIMIT = 1.0e-3  # cos_sin's series below this angle
+
+
 @njit(cache=True, error_model="numpy", inline="always")
 def cos_sin(phi):
-    """(cos phi, sin phi); below 1e-3 rad by their Taylor series to phi^5, whose first omitted
+    """(cos phi, sin phi); below SERIES_LIMIT = 1e-3 rad by their Taylor series to phi^5, whose first omitted
     terms (phi^6/720, phi^7/5040 < 1.4e-21) lie below the last bit: spring carry angles are
     spin * dt, typically 1e-7 to 1e-4 rad, and the series is several times cheaper."""
-    if abs(phi) < 1.0e-3:
-        p2 = phi * phi
-        return 1.0 - p2 * (0.5 - p2 / 24.0), phi * (1.0 - p2 * (1.0 / 6.0 - p2 / 120.0))
+    if abs(phi) < SERIES_LIMIT:
+        return cos_sin_series(phi)
     return math.cos(phi), math.sin(phi)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def cos_sin_series(phi):
+    """cos_sin below SERIES_LIMIT."""
+    p2 = phi * phi
+    return 1.0 - p2 * (0.5 - p2 / 24.0), phi * (1.0 - p2 * (1.0 / 6.0 - p2 / 120.0))
 
 
 @njit(cache=True, error_model="numpy", inline="always")

@@ -13,14 +13,18 @@ separated bonded pairs, and, in the evaluated step, bonds that are lost, break i
 in shear.
 """
 
+import math
+
 import numpy as np
 
 from dembond.deck import load_deck
 from dembond.engine.setup import build_system
 from dembond.engine.system import System
-from dembond.kernels.bonds import BLOCK, BOND_INTACT, BOND_LOST, BOND_SHEAR, BOND_TENSILE, bond_damping, bond_loads
+from dembond.kernels.bonds import (BLOCK, BOND_INTACT, BOND_LOST, BOND_SHEAR, BOND_TENSILE, bond_damping, bond_loads,
+                                  bond_math)
 from dembond.kernels.layout import FLAG_BONDED_IN_LIST
 from dembond.kernels.neighbors import sum_chunks
+from dembond.kernels.vector import SERIES_LIMIT
 
 DECK = """\
 name: block
@@ -186,3 +190,44 @@ def test_a_checkpoint_with_the_overlay_normal_apart_resumes_with_it(tmp_path):
     restored = System.from_state(old, system.state_scalars())
     np.testing.assert_array_equal(restored.bond_normal[springs], old["bond_hist_normal"][springs])
     np.testing.assert_array_equal(restored.bond_normal[~springs], system.bond_normal[~springs])
+
+
+def test_fast_spinning_bonds_are_carried_by_the_exact_angle(tmp_path):
+    """bond_loads takes the carry angle's cosine and sine from their series below SERIES_LIMIT
+    and from cos and sin above it. The block spun rigidly about z at 0.4 rad per step (only the
+    kernel's arithmetic is tested: one bond pass) gives the bonds at 45 degrees to z (FCC, cubic
+    axes) the angle phi = 0.14 and those across z phi = 0: each bond's stored shear force and
+    bending moment must equal bond_math's with math.cos and math.sin to 1e-12 of their largest (the
+    series at 0.14 rad is off by 1e-8)."""
+    system = _crushed_block(tmp_path)
+    bonds = _chunked(system, system._bonds)
+    P = system._particles
+    dt = system.dt
+    rate = 0.4 / dt
+    centre = P.pos.mean(axis=0)
+    P.omega[:] = (0.0, 0.0, rate)
+    P.vel[:] = np.cross(P.omega, P.pos - centre)
+    before = {name: getattr(bonds, name).copy() for name in ("state", "fn", "fs", "mn", "mb", "normal")}
+    _bond_step(system, bonds)
+
+    kept = (before["state"] == BOND_INTACT) & (bonds.state != BOND_LOST)
+    phis, want_fs, want_mb = [], [], []
+    for b in np.flatnonzero(kept):
+        i, j = bonds.i[b], bonds.j[b]
+        dx = P.pos[j] - P.pos[i]
+        dist = math.sqrt(dx @ dx)
+        nv = dx / dist
+        delta = P.radius[i] + P.radius[j] - dist
+        phi = 0.25 * (P.omega[i] @ nv + P.omega[j] @ nv) * dt
+        _, _, s, m, _, _, _ = bond_math(
+            tuple(nv), tuple(before["normal"][b]), tuple(P.vel[i]), tuple(P.vel[j]), tuple(P.omega[i]),
+            tuple(P.omega[j]), P.radius[i] - 0.5 * delta, P.radius[j] - 0.5 * delta, before["fn"][b],
+            tuple(before["fs"][b]), before["mn"][b], tuple(before["mb"][b]), bonds.radius[b], bonds.kn[b],
+            bonds.kt[b], phi, math.cos(phi), math.sin(phi), dt)
+        phis.append(abs(phi))
+        want_fs.append(s)
+        want_mb.append(m)
+    phis = np.array(phis)
+    assert phis.max() > 0.1 and phis.min() < SERIES_LIMIT, "both ways of taking the angle must be used"
+    for got, want in ((bonds.fs[kept], np.array(want_fs)), (bonds.mb[kept], np.array(want_mb))):
+        assert np.abs(got - want).max() <= 1e-12 * np.abs(want).max()
