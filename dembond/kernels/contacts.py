@@ -11,7 +11,7 @@ import numpy as np
 from numba import njit, prange
 
 from .hertz import COL_BETA, COL_ESTAR, COL_GSTAR, COL_MU_R, COL_MU_S, hertz_mindlin, rolling_torque
-from .vector import carry_by, carry_tangential, cos_sin, cross, dot
+from .vector import SERIES_LIMIT, carry_by, carry_tangential, cos_sin, cos_sin_series, cross, dot
 
 WALL_PLANE = 0
 WALL_SPHERE = 1
@@ -205,6 +205,12 @@ def _contact_trig(k, S):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
+def _contact_trig_series(k, S):
+    """_contact_trig of a frictional pair whose carry angle lies below SERIES_LIMIT."""
+    S[Y_COS, k], S[Y_SIN, k] = cos_sin_series(S[Y_PHI, k])
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def _block_contact(k, S, dt, rolling):
     """Column k of a block: contact_math of the touching pair."""
     force, t_i, t_j, work, s = contact_math(
@@ -273,8 +279,11 @@ def pair_loads(pos, vel, omega, radius, inv_mass, mat, row_start, nbr, chunk_par
                     S[row, k] = 0.0
             for k in range(BLOCK):
                 _contact_geometry(k, S, dt)
+            for k in range(BLOCK):  # the series, as for nearly every pair: this loop vectorises
+                _contact_trig_series(k, S)
             for k in range(width):
-                _contact_trig(k, S)
+                if S[X_MU_S, k] == 0.0 or not abs(S[Y_PHI, k]) < SERIES_LIMIT:
+                    _contact_trig(k, S)
             if rolling:  # two copies of the loop, each with rolling a literal (contact_math)
                 for k in range(BLOCK):
                     _block_contact(k, S, dt, True)
