@@ -35,9 +35,9 @@ SERIES_LIMIT = 1.0e-3  # cos_sin's series below this angle
 
 @njit(cache=True, error_model="numpy", inline="always")
 def cos_sin(phi):
-    """(cos phi, sin phi); below SERIES_LIMIT = 1e-3 rad by their Taylor series to phi^5, whose first omitted
-    terms (phi^6/720, phi^7/5040 < 1.4e-21) lie below the last bit: spring carry angles are
-    spin * dt, typically 1e-7 to 1e-4 rad, and the series is several times cheaper."""
+    """(cos phi, sin phi); below SERIES_LIMIT by their Taylor series to phi^5, whose first
+    omitted terms (phi^6/720, phi^7/5040 < 1.4e-21) lie below the last bit: spring carry angles
+    are spin * dt, typically 1e-7 to 1e-4 rad, and the series is several times cheaper."""
     if abs(phi) < SERIES_LIMIT:
         return cos_sin_series(phi)
     return math.cos(phi), math.sin(phi)

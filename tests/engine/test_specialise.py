@@ -195,3 +195,35 @@ def test_a_checkpoint_from_before_the_bond_law_resumes_on_the_bond_arrays(tmp_pa
         run.run(200)
     for name in ("pos", "omega", "bond_state", "bond_fs"):
         np.testing.assert_array_equal(getattr(restored, name), getattr(system, name), err_msg=name)
+
+
+ROLLING_PAIR = """\
+name: rolling-pair
+materials:
+  glass: {density: 2500.0, youngs_modulus: 7.0e10, poisson_ratio: 0.25}
+interactions:
+  - {materials: [glass, glass], restitution: 1.0, friction: 0.0, rolling_friction: 0.1}
+particles:
+  - material: glass
+    list:
+      - {position: [0, 0, 0], radius: 5.0e-4, angular_velocity: [0, 30.0, 40.0]}
+      - {position: [9.99e-4, 0, 0], radius: 5.0e-4}
+time: {end: 1.0e-5, dt: 2.0e-8}
+"""
+
+
+def test_a_deck_with_rolling_friction_gets_its_rolling_torques(tmp_path):
+    """The flag reaches the kernels (kernels/step.py): two touching spheres (overlap 1 um), no
+    sliding friction, the first spinning at 50 rad/s, rolling friction 0.1. The loads at t = 0
+    give each sphere only its rolling torque (MODEL.md section 3, type A): on the spinning one
+    -mu_r F_nH a_i w_i/|w_i|, F_nH = 4/3 E* sqrt(R*) delta^(3/2), a_i = R - delta/2; none on the
+    one at rest. Expected to 1e-9 relative; with the flag's value dropped the torque is zero."""
+    system = _system(tmp_path, ROLLING_PAIR)
+    assert system.kernel_flags[FLAG_ROLLING] == 1
+    radius, delta = 5.0e-4, 1.0e-6
+    e_star = 7.0e10 / (2.0 * (1.0 - 0.25 ** 2))
+    f_nh = 4.0 / 3.0 * e_star * np.sqrt(radius / 2.0) * delta ** 1.5
+    spin = np.array([0.0, 30.0, 40.0])
+    want = -0.1 * f_nh * (radius - 0.5 * delta) * spin / np.linalg.norm(spin)
+    np.testing.assert_allclose(system.torque[0], want, rtol=1e-9, atol=0.0)
+    assert np.all(system.torque[1] == 0.0)
