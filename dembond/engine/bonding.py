@@ -104,7 +104,6 @@ def form_bonds(system, spec, names, seed):
     system.bond_event_sigma = np.zeros(m)
     system.bond_event_tau = np.zeros(m)
     system.bond_event_pos = np.zeros((m, 3))
-    system.bond_damp_work = np.zeros(m)
     system.bond_damping = np.array([spec["damping"]["normal"], spec["damping"]["tangential"]])
     system.bond_law = bond_law(spec)
     system.adopt_bonds()

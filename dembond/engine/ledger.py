@@ -10,7 +10,7 @@ import math
 import numpy as np
 
 from ..kernels.bonds import BOND_INTACT
-from ..kernels.layout import ENERGY_CONTACT, ENERGY_DRIVE, ENERGY_LOAD, ENERGY_PARTICLE_DAMPING
+from ..kernels.layout import ENERGY_BOND_DAMPING, ENERGY_CONTACT, ENERGY_DRIVE, ENERGY_LOAD, ENERGY_PARTICLE_DAMPING
 from ..kernels.observe import contact_energy
 
 LEDGER_COLUMNS = ["gravitational_energy", "contact_energy", "bond_energy", "dissipated_energy",
@@ -46,7 +46,8 @@ def ledger(s):
     released = float(np.sum(bond_elastic_energy(s, ~intact)))
     # work the contacts took out, less what their tangential springs still hold, is dissipated
     dissipated = (float(np.sum(s.energy[:, ENERGY_CONTACT])) - spring
-                  + float(np.sum(s.energy[:, ENERGY_PARTICLE_DAMPING])) + float(np.sum(s.bond_damp_work)))
+                  + float(np.sum(s.energy[:, ENERGY_PARTICLE_DAMPING]))
+                  + float(np.sum(s.energy[:, ENERGY_BOND_DAMPING])))
     work_in = (float(np.sum(s.wall_work)) + float(np.sum(s.energy[:, ENERGY_DRIVE]))
                + float(np.sum(s.energy[:, ENERGY_LOAD])))
     contact = hertz + spring

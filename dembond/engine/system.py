@@ -9,10 +9,11 @@ from dataclasses import dataclass, field, fields
 import numba
 import numpy as np
 
+from ..kernels.bonds import pair_effective
 from ..kernels.contacts import STATUS_OK, STATUS_REBUILD, STATUS_UNSTABLE
 from ..kernels.neighbors import build_half_list, carry_history, drop_listed, find_pairs, reverse_index, sum_chunks
-from ..kernels.layout import (FLAG_BOND_ARRAYS, FLAG_BONDED_IN_LIST, FLAG_EVERY_WALL, FLAG_FRICTION, N_FLAGS,
-                              Bonds, Pairs, Particles, Walls, Work)
+from ..kernels.layout import (ENERGY_BOND_DAMPING, FLAG_BOND_ARRAYS, FLAG_BONDED_IN_LIST, FLAG_EVERY_WALL,
+                              FLAG_FRICTION, N_ENERGY, N_FLAGS, Bonds, Pairs, Particles, Walls, Work)
 from ..kernels.step import advance, make_blocks, near_walls, place_walls
 from .threads import threads_for
 
@@ -24,9 +25,20 @@ STATE_FIELDS = (
     "wall_radius", "wall_length", "wall_table", "wall_hist", "wall_hist_normal", "wall_force", "wall_moment", "wall_work", "energy",
 ) + tuple(f"bond_{name}" for name in (
     "i", "j", "state", "fn", "fs", "mn", "mb", "normal", "radius", "kn", "kt", "sigma_max", "tau_max", "reach",
-    "event_step", "event_sigma", "event_tau", "event_pos", "damping", "damp_work", "hist", "law")
+    "event_step", "event_sigma", "event_tau", "event_pos", "damping", "hist", "law")
 ) + ("kernel_flags",)
 SCALAR_FIELDS = ("dt", "skin", "damp_t", "damp_r")
+
+
+def _with_bond_damping_column(energy, bond_i, bond_j, bond_damp_work):
+    """An older checkpoint's ledger terms (N x 4) with the work each bond's damping took out
+    shared half and half by its two bodies as the ENERGY_BOND_DAMPING column: the ledger's sum is kept."""
+    column = 0.5 * (np.bincount(bond_i, bond_damp_work, energy.shape[0])
+                    + np.bincount(bond_j, bond_damp_work, energy.shape[0]))
+    out = np.zeros((energy.shape[0], N_ENERGY))
+    out[:, :energy.shape[1]] = energy
+    out[:, ENERGY_BOND_DAMPING] = column
+    return out
 
 
 class UnstableError(RuntimeError):
@@ -76,7 +88,7 @@ class System:
     wall_force: np.ndarray = None
     wall_moment: np.ndarray = None
     wall_work: np.ndarray = None  # work each wall has done on the particles (energy ledger)
-    energy: np.ndarray = None  # [N, 4] cumulative ledger terms, see kernels/layout.py
+    energy: np.ndarray = None  # [N, N_ENERGY] cumulative ledger terms, see kernels/layout.py
     # bonds (MODEL.md section 4), sorted by (i, j) with i < j; see engine/bonding.py
     bond_i: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
     bond_j: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
@@ -97,7 +109,6 @@ class System:
     bond_event_tau: np.ndarray = field(default_factory=lambda: np.zeros(0))
     bond_event_pos: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     bond_damping: np.ndarray = field(default_factory=lambda: np.zeros(2))  # (normal, tangential)
-    bond_damp_work: np.ndarray = field(default_factory=lambda: np.zeros(0))
     bond_hist: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))  # the bonded pair's contact spring
     bond_law: np.ndarray = field(default_factory=lambda: np.zeros(0))  # what every bond shares (engine/bonding.py)
     # What the scene needs (kernels/layout.py FLAG_*), set by engine/specialise.py; all 1 = general.
@@ -127,7 +138,7 @@ class System:
         self.wall_force = np.zeros((nw, 3))
         self.wall_moment = np.zeros((nw, 3))
         self.wall_work = np.zeros(nw)
-        self.energy = np.zeros((n, 4))
+        self.energy = np.zeros((n, N_ENERGY))
         self.rebuild()
         self._advance(0, mid_step=True)  # loads at x_0 with v_0, no kick: F_0 for the first half kick
         self.hist[:] = 0.0  # ... and every contact spring still starts at s = 0 (MODEL.md section 3)
@@ -189,8 +200,10 @@ class System:
                             self.bond_sigma_max, self.bond_tau_max, self.bond_reach, np.zeros((nbond, 3)),
                             np.zeros((summed, 3)), np.zeros((summed, 3)), np.zeros(summed), np.zeros((nbond, 3)),
                             np.zeros((nbond, 3)), np.zeros(nbond), self.bond_event_step, self.bond_event_sigma,
-                            self.bond_event_tau, self.bond_event_pos, self.bond_damping, self.bond_damp_work,
-                            self.bond_hist,
+                            self.bond_event_tau, self.bond_event_pos, self.bond_damping,
+                            pair_effective(self.inv_mass, self.bond_i, self.bond_j),
+                            pair_effective(self.inv_inertia, self.bond_i, self.bond_j), np.zeros((summed, 3)),
+                            np.zeros((summed, 3)), self.bond_hist,
                             self.bond_law if self.kernel_flags[FLAG_BOND_ARRAYS] == 0 else self.bond_law[:0])
         self._walls = Walls(self.wall_motion, self.wall_p0, self.wall_v, self.wall_amp, self.wall_param,
                             self.wall_kind, self.wall_normal, self.wall_radius, self.wall_length, np.zeros((nw, 3)),
@@ -286,6 +299,9 @@ class System:
         if "bond_hist_normal" in arrays:  # checkpoints before 2026-12-15 kept the overlay's normal apart
             springs = np.any(arrays["bond_hist"] != 0.0, axis=1)
             kwargs["bond_normal"] = np.where(springs[:, None], arrays["bond_hist_normal"], arrays["bond_normal"])
+        if "bond_damp_work" in arrays:  # older checkpoints kept the bond damping's work per bond
+            kwargs["energy"] = _with_bond_damping_column(arrays["energy"], arrays["bond_i"], arrays["bond_j"],
+                                                         arrays["bond_damp_work"])
         flags = np.ones(N_FLAGS, np.int8)  # flags added since a checkpoint was written: the general path
         flags[:len(arrays["kernel_flags"])] = arrays["kernel_flags"]
         kwargs["kernel_flags"] = flags

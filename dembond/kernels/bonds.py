@@ -373,19 +373,28 @@ def _damp(alpha_n, alpha_t, load, nv, rate):
 
 
 # The damping pass runs in blocks too (the same scratch layout): per bond, rows of the gathered
-# inputs (an intact bond's normal, contact-point relative velocity, relative spin and centre
-# velocity, both bodies' loads, inverse masses and inertias), then the damping loads and work.
-D_NV, D_VREL, D_WREL, D_DV, D_FI, D_FJ, D_TI, D_TJ = range(0, 24, 3)
-D_IMI, D_IMJ, D_III, D_IIJ = range(24, 28)
-D_DF, D_DM, D_WORK = 28, 31, 34
-N_DAMP_ROWS = 35
+# inputs (an intact bond's normal, contact-point relative velocity and relative spin, both bodies'
+# F/m and T/I, the pair's mass and inertia), then the damping loads.
+D_NV, D_VREL, D_WREL, D_AI, D_AJ, D_EI, D_EJ = range(0, 21, 3)
+D_MSTAR, D_ISTAR = 21, 22
+D_DF, D_DM = 23, 26
+N_DAMP_ROWS = 29
+
+
+@njit(cache=True, error_model="numpy")
+def pair_effective(inv, bond_i, bond_j):
+    """Per bond, 1/(inv_i + inv_j) (0 when both bodies are driven): effective_mass of the pair's
+    inverse masses or inertias, the same bits the damping would compute from them."""
+    out = np.empty(bond_i.shape[0])
+    for b in range(bond_i.shape[0]):
+        out[b] = effective_mass(inv[bond_i[b]], inv[bond_j[b]])
+    return out
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _gather_damping(b, k, S, force, torque, vel, omega, inv_mass, inv_inertia, bond_i, bond_j, state, normal,
-                    rel_vel):
+def _gather_damping(b, k, S, acc, ang_acc, omega, m_star, i_star, bond_i, bond_j, state, normal, rel_vel):
     """Column k: bond b's damping inputs; all zeros for a bond that is no longer intact (its
-    damping loads and work come out zero)."""
+    damping loads come out zero)."""
     if state[b] != BOND_INTACT:
         for row in range(D_DF):
             S[row, k] = 0.0
@@ -396,59 +405,50 @@ def _gather_damping(b, k, S, force, torque, vel, omega, inv_mass, inv_inertia, b
         S[D_NV + d, k] = normal[b, d]
         S[D_VREL + d, k] = rel_vel[b, d]
         S[D_WREL + d, k] = omega[j, d] - omega[i, d]
-        S[D_DV + d, k] = vel[j, d] - vel[i, d]
-        S[D_FI + d, k] = force[i, d]
-        S[D_FJ + d, k] = force[j, d]
-        S[D_TI + d, k] = torque[i, d]
-        S[D_TJ + d, k] = torque[j, d]
-    S[D_IMI, k] = inv_mass[i]
-    S[D_IMJ, k] = inv_mass[j]
-    S[D_III, k] = inv_inertia[i]
-    S[D_IIJ, k] = inv_inertia[j]
+        S[D_AI + d, k] = acc[i, d]
+        S[D_AJ + d, k] = acc[j, d]
+        S[D_EI + d, k] = ang_acc[i, d]
+        S[D_EJ + d, k] = ang_acc[j, d]
+    S[D_MSTAR, k] = m_star[b]
+    S[D_ISTAR, k] = i_star[b]
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _unbalanced(inv_a, inv_b, load_a, load_b):
-    """m* (L_b/m_b - L_a/m_a) with m* = 1/(1/m_a + 1/m_b): the pair's unbalanced relative load (0
-    when both bodies are driven)."""
-    m_star = effective_mass(inv_a, inv_b)
-    return (m_star * (load_b[0] * inv_b - load_a[0] * inv_a), m_star * (load_b[1] * inv_b - load_a[1] * inv_a),
-            m_star * (load_b[2] * inv_b - load_a[2] * inv_a))
+def _unbalanced(m_star, rate_a, rate_b):
+    """m* (L_b/m_b - L_a/m_a) from the bodies' L/m: the pair's unbalanced relative load (0 when
+    both bodies are driven)."""
+    return (m_star * (rate_b[0] - rate_a[0]), m_star * (rate_b[1] - rate_a[1]), m_star * (rate_b[2] - rate_a[2]))
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _damping_math(k, S, alpha_n, alpha_t, dt):
-    """Column k: the bond's damping force and moment on j (MODEL.md section 4) and their work."""
+def _damping_math(k, S, alpha_n, alpha_t):
+    """Column k: the bond's damping force and moment on j (MODEL.md section 4)."""
     nv = col3(S, D_NV, k)
-    w_rel = col3(S, D_WREL, k)
-    f = _unbalanced(S[D_IMI, k], S[D_IMJ, k], col3(S, D_FI, k), col3(S, D_FJ, k))
-    t = _unbalanced(S[D_III, k], S[D_IIJ, k], col3(S, D_TI, k), col3(S, D_TJ, k))
-    df = _damp(alpha_n, alpha_t, f, nv, col3(S, D_VREL, k))
-    dm = _damp(alpha_n, alpha_t, t, nv, w_rel)
-    set3(S, D_DF, k, df)
-    set3(S, D_DM, k, dm)
-    S[D_WORK, k] = -dt * (dot(df, col3(S, D_DV, k)) + dot(dm, w_rel))
+    f = _unbalanced(S[D_MSTAR, k], col3(S, D_AI, k), col3(S, D_AJ, k))
+    t = _unbalanced(S[D_ISTAR, k], col3(S, D_EI, k), col3(S, D_EJ, k))
+    set3(S, D_DF, k, _damp(alpha_n, alpha_t, f, nv, col3(S, D_VREL, k)))
+    set3(S, D_DM, k, _damp(alpha_n, alpha_t, t, nv, col3(S, D_WREL, k)))
 
 
 @njit(cache=True, error_model="numpy", parallel=True)
-def bond_damping(force, torque, vel, omega, inv_mass, inv_inertia, B, alpha_n, alpha_t, dt):
+def bond_damping(omega, B, alpha_n, alpha_t):
     """Damping loads of every intact bond from the pair's unbalanced relative load (MODEL.md 4),
     summed chunk by chunk into B.sum_force/B.sum_torque (crossing bonds' loads on j: B.cross_force/
     B.cross_torque), as bond_loads sums the bonds' own loads.
 
     f = m* (F_j/m_j - F_i/m_i) and t = I* (T_j/I_j - T_i/I_i) from the particles' total loads
-    before damping: both vanish at equilibrium, so damping never biases a static result.
-    B.damp_work[b] accumulates the work the damping takes out of the pair (dt = 0: not counted); the
-    damping loads act at the centres, so their power is against the centres' relative velocity.
+    before damping (B.acc, B.ang_acc, written by the gather; B.m_star, B.i_star): both vanish at
+    equilibrium, so damping never biases a static result. The loads act at the centres; their work
+    is taken per particle, from the sums, when the particles are finished (step.py finish_step).
     """
     bond_i, bond_j, state, normal, rel_vel = B.i, B.j, B.state, B.normal, B.rel_vel
+    acc, ang_acc, m_star, i_star = B.acc, B.ang_acc, B.m_star, B.i_star
     chunk_bonds, chunk_particles = B.chunk_bonds, B.chunk_particles
     sum_force = B.sum_force
     sum_torque = B.sum_torque
     cross_force = B.cross_force
     cross_torque = B.cross_torque
-    damp_work = B.damp_work
-    no_work = B.sum_work[:0]  # the damping's work is kept per bond (damp_work)
+    no_work = B.sum_work[:0]
     for c in prange(chunk_bonds.shape[0] - 1):
         last = np.uint64(chunk_particles[c + 1])  # bonds with j >= last are crossing
         clear_sums(chunk_particles[c], chunk_particles[c + 1], sum_force, sum_torque, no_work)
@@ -456,20 +456,19 @@ def bond_damping(force, torque, vel, omega, inv_mass, inv_inertia, B, alpha_n, a
         for lo in range(chunk_bonds[c], chunk_bonds[c + 1], BLOCK):
             width = min(chunk_bonds[c + 1], lo + BLOCK) - lo
             for k in range(width):
-                _gather_damping(np.uint64(lo + k), k, S, force, torque, vel, omega, inv_mass, inv_inertia, bond_i,
-                                bond_j, state, normal, rel_vel)
+                _gather_damping(np.uint64(lo + k), k, S, acc, ang_acc, omega, m_star, i_star, bond_i, bond_j, state,
+                                normal, rel_vel)
             for k in range(width, BLOCK):  # a chunk's last block's spare columns: computed, never used
                 for row in range(D_DF):
                     S[row, k] = 0.0
             for k in range(BLOCK):
-                _damping_math(k, S, alpha_n, alpha_t, dt)
+                _damping_math(k, S, alpha_n, alpha_t)
             for k in range(width):
                 b = np.uint64(lo + k)
                 j = np.uint64(bond_j[b])
                 dm = col3(S, D_DM, k)  # on j; on i, minus it (both act at the centres)
                 add_loads(np.uint64(bond_i[b]), j, j < last, b, col3(S, D_DF, k), (-dm[0], -dm[1], -dm[2]), dm, 0.0,
                           sum_force, sum_torque, no_work, cross_force, cross_torque, no_work)
-                damp_work[b] += S[D_WORK, k]
 
 
 @njit(cache=True, error_model="numpy")

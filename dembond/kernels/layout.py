@@ -9,9 +9,11 @@ from collections import namedtuple
 Particles = namedtuple("Particles", [
     "pos", "vel", "omega", "force", "torque", "radius", "mass", "inv_mass", "inv_inertia", "mat", "driven",
     "drive_vel", "f_ext", "t_ext", "x_ref", "energy"])
-# energy[N, 4]: cumulative per-particle ledger terms (engine/ledger.py): work taken by contacts
-# (damping, tangential force, rolling), by particle damping, and work done by drives and by loads.
-ENERGY_CONTACT, ENERGY_PARTICLE_DAMPING, ENERGY_DRIVE, ENERGY_LOAD = range(4)
+# energy[N, N_ENERGY]: cumulative per-particle ledger terms (engine/ledger.py): work taken by contacts
+# (damping, tangential force, rolling), by particle damping, work done by drives and by loads, and
+# work taken by the bond damping loads on the particle.
+ENERGY_CONTACT, ENERGY_PARTICLE_DAMPING, ENERGY_DRIVE, ENERGY_LOAD, ENERGY_BOND_DAMPING = range(5)
+N_ENERGY = 5
 
 # Contact pairs: the Verlet half list (CSR, rows by i, j > i), its reverse index and histories; the
 # loads summed chunk by chunk like the bonds' (below: chunk_pairs and cross_* as chunk_bonds and
@@ -32,11 +34,13 @@ Bonds = namedtuple("Bonds", [
     "rev_start", "rev_bond", "cross_end", "chunk_bonds", "chunk_particles", "i", "j", "state", "fn",
     "fs", "mn", "mb", "normal", "radius", "kn", "kt", "sigma_max", "tau_max", "reach", "rel_vel", "sum_force",
     "sum_torque", "sum_work", "cross_force", "cross_torque", "cross_work", "event_step", "event_sigma", "event_tau",
-    "event_pos", "damping", "damp_work", "hist", "law"])
+    "event_pos", "damping", "m_star", "i_star", "acc", "ang_acc", "hist", "law"])
 # hist: the spring of the bonded pair's own Hertz-Mindlin contact (the overlay), kept with the bond
 # so that bonded pairs never enter the contact search (unless FLAG_BONDED_IN_LIST); its normal is
 # the bond's `normal`, kept up to date while the pair is intact or touching. sum_work/cross_work:
 # the work that contact took out this step.
+# m_star, i_star: each bond's pair mass and inertia 1/(1/m_i + 1/m_j), 1/(1/I_i + 1/I_j); acc, ang_acc:
+# each particle's F/m and T/I before damping. The damping pass reads these (MODEL.md section 4).
 # law: empty, or one set of properties for every bond (bonds formed without scatter, engine/bonding.py
 # bond_law): the bond pass then computes each bond's radius, stiffnesses, reach and strengths from
 # it and the particles' radii, the same bits as the per-bond arrays hold, without reading those.

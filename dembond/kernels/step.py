@@ -13,8 +13,8 @@ from numba import njit, prange
 
 from .bonds import bond_damping, bond_loads
 from .contacts import STATUS_OK, STATUS_REBUILD, STATUS_UNSTABLE, pair_loads, wall_contact, wall_geometry
-from .layout import (ENERGY_CONTACT, ENERGY_DRIVE, ENERGY_LOAD, ENERGY_PARTICLE_DAMPING, FLAG_BONDED_IN_LIST,
-                     FLAG_BREAKAGE, FLAG_GRAVITY, FLAG_ROLLING, FLAG_SPIN)
+from .layout import (ENERGY_BOND_DAMPING, ENERGY_CONTACT, ENERGY_DRIVE, ENERGY_LOAD, ENERGY_PARTICLE_DAMPING,
+                     FLAG_BONDED_IN_LIST, FLAG_BREAKAGE, FLAG_GRAVITY, FLAG_ROLLING, FLAG_SPIN)
 
 # wall motion kinds (MODEL.md section 7)
 MOTION_FIXED = 0
@@ -217,7 +217,8 @@ def gather_loads(dt, gravity, kick, finish, drift_next, half_skin, damp_t, damp_
     """Total undamped load on every particle: external, contacts, bonds, walls and gravity; with
     `kick` (the ledger is kept), each particle's share of the work its contacts took out this step.
     With `finish` (no bond damping, which needs every particle's total first), each particle is
-    also finished here as finish_step would: one pass over the particles instead of two."""
+    also finished here as finish_step would: one pass over the particles instead of two. Without it
+    (bond damping), B.acc and B.ang_acc get each particle's F/m and T/I for the damping pass."""
     pos, vel, omega, force, torque, radius = P.pos, P.vel, P.omega, P.force, P.torque, P.radius
     mass, inv_mass, mat, driven, f_ext, t_ext, energy = P.mass, P.inv_mass, P.mat, P.driven, P.f_ext, P.t_ext, P.energy
     c_sum_f, c_sum_t, c_sum_w, c_rev_start, c_cross_end, c_rev = (C.sum_force, C.sum_torque, C.sum_work, C.rev_start,
@@ -226,9 +227,11 @@ def gather_loads(dt, gravity, kick, finish, drift_next, half_skin, damp_t, damp_
     b_sum_f, b_sum_t, b_sum_w, b_rev_start, b_cross_end, b_rev = (B.sum_force, B.sum_torque, B.sum_work, B.rev_start,
                                                                   B.cross_end, B.rev_bond)
     b_cross_f, b_cross_t, b_cross_w = B.cross_force, B.cross_torque, B.cross_work
+    acc, ang_acc = B.acc, B.ang_acc
     every = C.touching[:0]  # no mask: every bond counts (its crossing entries are written every step)
     listed = c_sum_f.shape[0] != 0
     bonded = b_sum_f.shape[0] != 0
+    damped = bonded and not finish
     gravity_on = K.flags[FLAG_GRAVITY] != 0
     w_kind, w_pos, w_normal, w_radius, w_length, w_vel = W.kind, W.pos, W.normal, W.radius, W.length, W.vel
     w_table, w_hist, w_hist_normal, w_near = W.table, W.hist, W.hist_normal, W.near
@@ -290,6 +293,10 @@ def gather_loads(dt, gravity, kick, finish, drift_next, half_skin, damp_t, damp_
             torque[i, 0] = tx
             torque[i, 1] = ty
             torque[i, 2] = tz
+            if damped:
+                for d in range(3):
+                    acc[i, d] = force[i, d] * inv_mass[i]
+                    ang_acc[i, d] = torque[i, d] * inv_inertia[i]
             if finish:
                 disp2_max = max(disp2_max, _finish_particle(
                     i, dt, half_skin, damp_t, damp_r, kick, drift_next, spin, pos, vel, omega, force, torque, radius,
@@ -301,7 +308,10 @@ def gather_loads(dt, gravity, kick, finish, drift_next, half_skin, damp_t, damp_
 def finish_step(dt, half_skin, damp_t, damp_r, kick, drift_next, P, B, K):
     """Add bond damping and particle damping to the loads, then (kick) the second half kick and
     (drift_next) the next step's first half kick and drift. Only scenes with bond damping need this
-    pass: the others finish each particle in gather_loads (the bond damping needs every total first)."""
+    pass: the others finish each particle in gather_loads (the bond damping needs every total first).
+    With `kick`, the work the bond damping loads on a particle take out of it, -(F_d . v + T_d . w) dt
+    at the half-step velocities, goes to its ENERGY_BOND_DAMPING (summed over both bodies, each
+    bond's -(f . (v_j - v_i) + m . (w_j - w_i)) dt)."""
     pos, vel, omega, force, torque, radius = P.pos, P.vel, P.omega, P.force, P.torque, P.radius
     inv_mass, inv_inertia, driven, drive_vel, x_ref = P.inv_mass, P.inv_inertia, P.driven, P.drive_vel, P.x_ref
     f_ext, t_ext, energy = P.f_ext, P.t_ext, P.energy
@@ -317,6 +327,9 @@ def finish_step(dt, half_skin, damp_t, damp_r, kick, drift_next, P, B, K):
             if bonded:
                 fx, fy, fz, tx, ty, tz, _ = _chunk_sums(i, b_sum_f, b_sum_t, no_work, b_rev_start, b_cross_end, b_rev,
                                                         b_cross_f, b_cross_t, no_work, every, False, 0.0)
+                if kick:
+                    energy[i, ENERGY_BOND_DAMPING] -= dt * (fx * vel[i, 0] + fy * vel[i, 1] + fz * vel[i, 2]
+                                                            + tx * omega[i, 0] + ty * omega[i, 1] + tz * omega[i, 2])
                 force[i, 0] += fx
                 force[i, 1] += fy
                 force[i, 2] += fz
@@ -368,8 +381,7 @@ def _loads(dt, step, gravity, damp_t, damp_r, half_skin, kick, drift_next, P, C,
         for w in range(W.force.shape[0]):
             W.work[w] -= dt * (W.force[w, 0] * W.vel[w, 0] + W.force[w, 1] * W.vel[w, 1] + W.force[w, 2] * W.vel[w, 2])
     if bond_damped:
-        bond_damping(P.force, P.torque, P.vel, P.omega, P.inv_mass, P.inv_inertia, B, B.damping[0], B.damping[1],
-                     dt if kick else 0.0)
+        bond_damping(P.omega, B, B.damping[0], B.damping[1])
         finish_step(dt, half_skin, damp_t, damp_r, kick, drift_next, P, B, K)
 
 

@@ -9,10 +9,13 @@ tolerance.
 
 import textwrap
 
+import numpy as np
 
 from dembond.deck import load_deck
 from dembond.engine.ledger import LEDGER_COLUMNS, ledger
 from dembond.engine.setup import build_system
+from dembond.engine.system import System
+from dembond.kernels.layout import ENERGY_BOND_DAMPING
 
 CHAIN = """\
     materials:
@@ -113,3 +116,26 @@ def test_settling_bed_with_friction_damping_and_a_moving_lid_balances(tmp_path):
     fine, _ = _drift(_system(tmp_path, BED, fraction=0.1, lid=LID), 6000)
     assert coarse / turnover < 1e-2
     assert fine < coarse
+
+
+def test_an_older_checkpoint_resumes_with_its_bond_damping_work(tmp_path):
+    """Checkpoints written before the bond damping's work was kept per particle held it per bond
+    (bond_damp_work) beside a 4-column energy array. Resumed, each bond's work goes half to each of
+    its bodies: the chain's particle p gets (w_{p-1,p} + w_{p,p+1}) / 2, the other terms are kept,
+    and the ledger's dissipated energy is the same to rounding (1e-12 of it)."""
+    system = _system(tmp_path, CHAIN, damping=0.7, fraction=0.2)
+    system.run(2000)
+    dissipated = ledger(system)[1][LEDGER_COLUMNS.index("dissipated_energy")]
+    total = system.energy[:, ENERGY_BOND_DAMPING].sum()
+    assert total > 0.0
+    weights = np.arange(1.0, system.bond_i.shape[0] + 1.0)
+    per_bond = total * weights / weights.sum()
+    old = dict(system.state_arrays(), energy=system.energy[:, :4].copy(), bond_damp_work=per_bond)
+    restored = System.from_state(old, system.state_scalars())
+    assert list(zip(system.bond_i, system.bond_j)) == [(p, p + 1) for p in range(5)]  # the chain's bonds
+    expected = 0.5 * (np.concatenate([[0.0], per_bond]) + np.concatenate([per_bond, [0.0]]))
+    np.testing.assert_allclose(restored.energy[:, ENERGY_BOND_DAMPING], expected, rtol=1e-14)
+    np.testing.assert_array_equal(restored.energy[:, :4], system.energy[:, :4])
+    again = ledger(restored)[1][LEDGER_COLUMNS.index("dissipated_energy")]
+    assert abs(again - dissipated) <= 1e-12 * dissipated
+    restored.run(10)  # and it steps on

@@ -48,7 +48,7 @@ time: {end: 1.0e-5, dt: 2.0e-8}
 
 PER_BOND = ("i", "j", "state", "fn", "fs", "mn", "mb", "normal", "radius", "kn", "kt", "sigma_max", "tau_max",
             "reach", "rel_vel", "cross_force", "cross_torque", "cross_work", "event_step", "event_sigma",
-            "event_tau", "event_pos", "damp_work", "hist")
+            "event_tau", "event_pos", "m_star", "i_star", "hist")
 PER_PARTICLE = ("sum_force", "sum_torque", "sum_work")
 WRITTEN = ("state", "fn", "fs", "mn", "mb", "normal", "rel_vel", "event_step", "event_sigma", "event_tau",
            "event_pos", "hist")
@@ -87,8 +87,7 @@ def _bond_step(system, bonds):
 
 
 def _damping_step(system, bonds):
-    P = system._particles
-    bond_damping(P.force, P.torque, P.vel, P.omega, P.inv_mass, P.inv_inertia, bonds, 0.7, 0.1, system.dt)
+    bond_damping(system._particles.omega, bonds, 0.7, 0.1)
 
 
 def _per_bond_loads(system, alone):
@@ -172,7 +171,6 @@ def test_each_bond_gets_the_damping_it_gets_alone(tmp_path):
     for one in alone:
         _damping_step(system, one)
 
-    np.testing.assert_array_equal(batch.damp_work, np.concatenate([one.damp_work for one in alone]))
     force, torque_i, torque_j, _ = _per_bond_loads(system, alone)
     np.testing.assert_array_equal(torque_i, -torque_j)  # both damping loads act at the centres
     broken = bonds.state != BOND_INTACT

@@ -407,6 +407,51 @@ def test_cantilever_bond_damping_does_not_bias_statics(tmp_path, n):
         f"[{tail.min():+.2e}, {tail.max():+.2e}] over the last 10000 steps (tolerance {BIAS_TOL})")
 
 
+DECAY_TOL = 0.002           # relative, on the median ratio of successive load peaks (measured: 1e-4)
+DECAY_HALF_CYCLES = 8
+
+
+def load_peaks(system, mode, nsteps):
+    """The successive extrema of the mode's stored load (PAIR_SIGNAL), as absolute values."""
+    signal, _ = PAIR_SIGNAL[mode]
+    y = []
+    for _ in range(nsteps):
+        system.run(1)
+        y.append(float(signal(system)))
+    y = np.array(y)
+    turning = np.flatnonzero((np.abs(y[1:-1]) >= np.abs(y[:-2])) & (np.abs(y[1:-1]) > np.abs(y[2:]))) + 1
+    return np.abs(y[turning])
+
+
+@pytest.mark.parametrize("mode, damping", [("axial", (0.3, 0.0)), ("twist", (0.3, 0.0)), ("bending", (0.0, 0.3))])
+def test_pair_bond_damping_decays_as_local_non_viscous_damping(tmp_path, mode, damping):
+    """The bond damping of MODEL.md section 4 on a free equal-sphere pair vibrating in one mode.
+
+    For the antisymmetric axial, twist and bending modes (pair_mode_spheres) the pair's unbalanced
+    load is the bond's own load on j: f = m* (F_j/m - F_i/m) = F_j with m* = m/2 and F_i = -F_j
+    (likewise t = T_j with I* = I_p/2). The relative coordinate q then obeys
+    q'' = -omega^2 (q + alpha |q| sign(q')): Cundall's local damping of one degree of freedom
+    (alpha_n for the axial force and the twisting moment, alpha_t for the bending moment). Moving
+    away from q = 0 the spring is stiffened by (1 + alpha), moving back softened by (1 - alpha), so
+    energy conservation in each quarter gives successive amplitudes in the ratio
+    sqrt((1 - alpha) / (1 + alpha)) per half cycle: 0.7338 at alpha = 0.3. Measured: the median
+    ratio of successive peaks of the stored load over 8 half cycles, dt = T_shear/200, within 0.2 %
+    (it comes within 1e-4).
+    Damping from the wrong load (T/m for T/I, the old damping with the stored force itself, or no
+    damping of the mode) gives a ratio near 1 or a different one."""
+    alpha = damping[0] if mode in ("axial", "twist") else damping[1]
+    omega = pair_frequencies()[mode]
+    system, _ = build(tmp_path, pair_mode_spheres(mode), bonds=bonds_section(damping=damping), dt=pair_dt(),
+                      name=f"damped-{mode}")
+    nsteps = int(math.ceil((DECAY_HALF_CYCLES + 1) * math.pi / omega / system.dt))
+    peaks = load_peaks(system, mode, nsteps)
+    assert peaks.shape[0] >= DECAY_HALF_CYCLES, f"{mode}: only {peaks.shape[0]} peaks"
+    ratio = float(np.median(peaks[1:] / peaks[:-1]))
+    expected = math.sqrt((1.0 - alpha) / (1.0 + alpha))
+    assert abs(ratio / expected - 1.0) < DECAY_TOL, (
+        f"{mode}: successive peaks in the ratio {ratio:.4f}, local non-viscous damping gives {expected:.4f}")
+
+
 # =============================================================================================
 # 3. Breakage thresholds
 # =============================================================================================
