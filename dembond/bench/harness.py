@@ -27,7 +27,8 @@ GENERAL_ENV = "DEMBOND_GENERAL_KERNELS"
 SUMMARY_COLUMNS = [
     "scene", "code", "variant", "threads", "runs", "particles", "bonds", "contacts_per_particle", "steps",
     "compile_s", "setup_s", "stepping_s", "particle_steps_per_s", "min_particle_steps_per_s",
-    "max_particle_steps_per_s", "bond_steps_per_s", "ratio_to_peer", "speedup_vs_general", "speedup_by_skip",
+    "max_particle_steps_per_s", "bond_steps_per_s", "ratio_to_peer", "ratio_to_peer_by_round", "speedup_vs_general",
+    "speedup_by_skip",
 ]
 
 
@@ -95,10 +96,13 @@ def summarize(rows: list[dict]) -> list[dict]:
         line["min_particle_steps_per_s"] = min(rates) if rates else None
         line["max_particle_steps_per_s"] = max(rates) if rates else None
         line["ratio_to_peer"] = None
+        line["ratio_to_peer_by_round"] = None
         line["speedup_vs_general"] = None
         line["speedup_by_skip"] = None
         if code == "dembond" and variant == "specialised":
-            line["ratio_to_peer"] = _peer_ratios(members, by_round, scene, threads)
+            by_peer = _peer_ratios(members, by_round, scene, threads)
+            line["ratio_to_peer"] = {c: statistics.median(r) if r else None for c, r in by_peer.items()} or None
+            line["ratio_to_peer_by_round"] = by_peer or None
             line["speedup_vs_general"] = _paired(members, by_round,
                                                  lambda r: (scene, "dembond", "general", threads, r))
             skips = sorted({key[2] for key in by_round if key[0] == scene and key[3] == threads
@@ -109,20 +113,25 @@ def summarize(rows: list[dict]) -> list[dict]:
     return table
 
 
-def _paired(members, by_round, partner_key):
+def _round_ratios(members, by_round, partner_key):
+    """Each round's rate over its partner's in the same round, in round order."""
     ratios = []
-    for row in members:
+    for row in sorted(members, key=lambda r: r["round"]):
         other = by_round.get(partner_key(row["round"]))
         if other and other.get("particle_steps_per_s") and row.get("particle_steps_per_s"):
             ratios.append(row["particle_steps_per_s"] / other["particle_steps_per_s"])
+    return ratios
+
+
+def _paired(members, by_round, partner_key):
+    ratios = _round_ratios(members, by_round, partner_key)
     return statistics.median(ratios) if ratios else None
 
 
 def _peer_ratios(members, by_round, scene, threads):
-    """{peer code: median over rounds of dembond / peer} at the same scene and core count."""
+    """{peer code: dembond / peer round by round} at the same scene and core count."""
     codes = sorted({key[1] for key in by_round if key[0] == scene and key[3] == threads and key[1] != "dembond"})
-    ratios = {c: _paired(members, by_round, lambda r, c=c: (scene, c, "-", threads, r)) for c in codes}
-    return ratios or None
+    return {c: _round_ratios(members, by_round, lambda r, c=c: (scene, c, "-", threads, r)) for c in codes}
 
 
 def format_table(table: list[dict]) -> str:
@@ -134,7 +143,9 @@ def format_table(table: list[dict]) -> str:
         rate = t.get("particle_steps_per_s")
         ratios = []
         if t.get("ratio_to_peer"):
-            ratios += [f"x{v:.2f} vs {k}" for k, v in t["ratio_to_peer"].items() if v]
+            rounds = t.get("ratio_to_peer_by_round") or {}
+            ratios += [f"x{v:.2f} vs {k} ({', '.join(f'{r:.2f}' for r in rounds.get(k, []))})"
+                       for k, v in t["ratio_to_peer"].items() if v]
         if t.get("speedup_vs_general"):
             ratios.append(f"x{t['speedup_vs_general']:.2f} vs general")
         if t.get("speedup_by_skip"):
@@ -169,6 +180,9 @@ def write_outputs(out_dir: Path, machine: dict, rows: list[dict], table: list[di
         for key in ("ratio_to_peer", "speedup_by_skip"):
             if isinstance(flat.get(key), dict):
                 flat[key] = ";".join(f"{k}={v:.3f}" for k, v in flat[key].items() if v)
+        if isinstance(flat.get("ratio_to_peer_by_round"), dict):
+            flat["ratio_to_peer_by_round"] = ";".join(f"{k}={'/'.join(f'{r:.3f}' for r in v)}"
+                                                      for k, v in flat["ratio_to_peer_by_round"].items() if v)
         writer.writerow(flat)
     atomic_write_text(out_dir / "bench.csv", buffer.getvalue())
 

@@ -33,6 +33,7 @@ def test_ratios_pair_runs_of_the_same_round():
     table = {(t["code"], t["variant"], t["threads"]): t for t in summarize(rows)}
     line = table[("dembond", "specialised", 2)]
     assert line["ratio_to_peer"] == {"lammps": pytest.approx(2.0)}
+    assert line["ratio_to_peer_by_round"] == {"lammps": [pytest.approx(2.0), pytest.approx(2.0), pytest.approx(5.0)]}
     assert line["speedup_vs_general"] == pytest.approx(2.5)  # 2/1, 3/1, 10/4
     assert line["speedup_by_skip"] == {"gravity": pytest.approx(2.0)}  # 2/1, 3/2, 10/5
     assert line["particle_steps_per_s"] == 3.0 and line["runs"] == 3
