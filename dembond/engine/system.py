@@ -32,12 +32,13 @@ SCALAR_FIELDS = ("dt", "skin", "damp_t", "damp_r")
 
 def _with_bond_damping_column(energy, bond_i, bond_j, bond_damp_work):
     """An older checkpoint's ledger terms (N x 4) with the work each bond's damping took out
-    shared half and half by its two bodies as the ENERGY_BOND_DAMPING column: the ledger's sum is kept."""
-    column = 0.5 * (np.bincount(bond_i, bond_damp_work, energy.shape[0])
-                    + np.bincount(bond_j, bond_damp_work, energy.shape[0]))
+    shared half and half by its two bodies as the ENERGY_BOND_DAMPING column: the ledger's sum is kept
+    (no bond_damp_work, as before bonds were damped: nothing to share)."""
     out = np.zeros((energy.shape[0], N_ENERGY))
     out[:, :energy.shape[1]] = energy
-    out[:, ENERGY_BOND_DAMPING] = column
+    if bond_damp_work.shape[0]:
+        out[:, ENERGY_BOND_DAMPING] = 0.5 * (np.bincount(bond_i, bond_damp_work, energy.shape[0])
+                                             + np.bincount(bond_j, bond_damp_work, energy.shape[0]))
     return out
 
 
@@ -299,9 +300,9 @@ class System:
         if "bond_hist_normal" in arrays:  # checkpoints before 2026-12-15 kept the overlay's normal apart
             springs = np.any(arrays["bond_hist"] != 0.0, axis=1)
             kwargs["bond_normal"] = np.where(springs[:, None], arrays["bond_hist_normal"], arrays["bond_normal"])
-        if "bond_damp_work" in arrays:  # older checkpoints kept the bond damping's work per bond
+        if arrays["energy"].shape[1] < N_ENERGY:  # older checkpoints kept the bond damping's work per bond
             kwargs["energy"] = _with_bond_damping_column(arrays["energy"], arrays["bond_i"], arrays["bond_j"],
-                                                         arrays["bond_damp_work"])
+                                                         arrays.get("bond_damp_work", np.zeros(0)))
         flags = np.ones(N_FLAGS, np.int8)  # flags added since a checkpoint was written: the general path
         flags[:len(arrays["kernel_flags"])] = arrays["kernel_flags"]
         kwargs["kernel_flags"] = flags
