@@ -437,8 +437,10 @@ def test_pair_bond_damping_decays_as_local_non_viscous_damping(tmp_path, mode, d
     sqrt((1 - alpha) / (1 + alpha)) per half cycle: 0.7338 at alpha = 0.3. Measured: the median
     ratio of successive peaks of the stored load over 8 half cycles, dt = T_shear/200, within 0.2 %
     (it comes within 1e-4).
-    Damping from the wrong load (T/m for T/I, the old damping with the stored force itself, or no
-    damping of the mode) gives a ratio near 1 or a different one."""
+    Fails with the unbalanced torque taken as T/m instead of T/I (twist and bending nearly undamped)
+    and with F/I instead of F/m (axial), both checked. It cannot tell damping of the unbalanced load
+    from damping of the stored bond force: in this scene the two are the same load (the cantilever's
+    bias test above separates them)."""
     alpha = damping[0] if mode in ("axial", "twist") else damping[1]
     omega = pair_frequencies()[mode]
     system, _ = build(tmp_path, pair_mode_spheres(mode), bonds=bonds_section(damping=damping), dt=pair_dt(),
