@@ -12,9 +12,9 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .contacts import (BLOCK, N_INPUT_ROWS, STRIDE, X_BETA, X_DX, X_ESTAR, X_GSTAR, X_HIST, X_HIST_NORMAL, X_INV_MI,
+from .contacts import (BLOCK, MAX_OVERLAP_FRACTION, N_INPUT_ROWS, STRIDE, X_BETA, X_DX, X_ESTAR, X_GSTAR, X_HIST, X_HIST_NORMAL, X_INV_MI,
                        X_INV_MJ, X_MU_R, X_MU_S, X_RI, X_RJ, X_VI, X_VJ, X_WI, X_WJ, add_loads, check_overlap,
-                       clear_sums, col3, contact_math, effective_mass, gather_contact, set3)
+                       clear_sums, col3, contact_math, effective_mass, gather_contact, pair_table_rows, set3)
 from .layout import LAW_KN, LAW_KT, LAW_RADIUS, LAW_RATIO, LAW_REACH, LAW_SIGMA, LAW_TAU
 from .prefetch import prefetch
 from .vector import SERIES_LIMIT, carry_by, cos_sin, cos_sin_series, cross, dot
@@ -34,13 +34,16 @@ BOND_LOST = 3
 # input rows: the contact's (contacts.py, rows 0 to N_INPUT_ROWS - 1), whose spring normal
 # X_HIST_NORMAL is the bond's stored normal (layout.py Bonds), then the bond's
 X_FS, X_MB = N_INPUT_ROWS, N_INPUT_ROWS + 3
-X_FN, X_MN, X_RB, X_KN, X_KT, X_INTACT = range(N_INPUT_ROWS + 6, N_INPUT_ROWS + 12)
-N_BOND_INPUT_ROWS = N_INPUT_ROWS + 12
+X_FN, X_MN, X_RB, X_KN, X_KT, X_INTACT, X_SIGMA_MAX, X_TAU_MAX, X_REACH = range(N_INPUT_ROWS + 6, N_INPUT_ROWS + 15)
+N_BOND_INPUT_ROWS = N_INPUT_ROWS + 15
 # rows computed in the block: the geometry first, then the carry angle's cosines and sines, then the results
-Y_NV, Y_DIST, Y_DELTA, Y_PHI, Y_COS, Y_SIN, Y_COS2, Y_SIN2 = 42, 45, 46, 47, 48, 49, 50, 51
-Y_CF, Y_CTI, Y_CTJ, Y_HIST, Y_BF, Y_BTI, Y_BTJ, Y_FS, Y_MB, Y_VREL = range(52, 82, 3)
-Y_CWORK, Y_AI, Y_FN, Y_MN, Y_SIGMA, Y_TAU = range(82, 88)
-N_ROWS = 88
+Y_NV, Y_DIST, Y_DELTA, Y_PHI, Y_COS, Y_SIN, Y_COS2, Y_SIN2 = 45, 48, 49, 50, 51, 52, 53, 54
+Y_CF, Y_CTI, Y_CTJ, Y_HIST, Y_BF, Y_BTI, Y_BTJ, Y_FS, Y_MB, Y_VREL = range(55, 85, 3)
+Y_CWORK, Y_AI, Y_FN, Y_MN, Y_SIGMA, Y_TAU = range(85, 91)
+# what the write-back keeps (_decide): flags 1.0 or 0.0, and the loads kept, over the contact's rows
+Y_KEPT, Y_TOUCHING, Y_EVENT = range(91, 94)
+Y_F, Y_TI, Y_TJ, Y_WORK = Y_CF, Y_CTI, Y_CTJ, Y_CWORK
+N_ROWS = 94
 assert N_BOND_INPUT_ROWS == Y_NV
 # bond_loads asks for each bond array's row this many bonds ahead (kernels/prefetch.py; measured at
 # 64,000 spheres, one thread: 64 ahead 66 ns per bond, 128 63.5, 256 65.6, 512 74.5, none 70). The
@@ -105,7 +108,7 @@ def bond_math(nv, n_old, vi, vj, wi, wj, a_i, a_j, fn, fs, mn, mb, rb, kn, kt, p
 
 @njit(cache=True, error_model="numpy", inline="always")
 def _gather_bond(b, k, X, pos, vel, omega, radius, inv_mass, mat, bond_i, bond_j, state, fn, fs, mn, mb,
-                 normal, bond_radius, kn, kt, law, hist, table, update):
+                 normal, bond_radius, kn, kt, sigma_max, tau_max, reach, law, hist, table, update):
     i = np.uint64(bond_i[b])
     j = np.uint64(bond_j[b])
     gather_contact(i, j, b, k, X, (pos[j, 0] - pos[i, 0], pos[j, 1] - pos[i, 1], pos[j, 2] - pos[i, 2]), vel, omega,
@@ -119,12 +122,27 @@ def _gather_bond(b, k, X, pos, vel, omega, radius, inv_mass, mat, bond_i, bond_j
         X[X_RB, k] = bond_radius[b]
         X[X_KN, k] = kn[b]
         X[X_KT, k] = kt[b]
-    else:  # as engine/bonding.py bond_properties computes them: the same bits
+        X[X_SIGMA_MAX, k] = sigma_max[b]
+        X[X_TAU_MAX, k] = tau_max[b]
+        X[X_REACH, k] = reach[b]
+    else:  # as engine/bonding.py bond_properties computes them: the same bits (the rest: _uniform_rows, _decide)
         ratio = law[LAW_RATIO]
         X[X_RB, k] = law[LAW_RADIUS] if ratio == 0.0 else ratio * min(X[X_RI, k], X[X_RJ, k])
-        X[X_KN, k] = law[LAW_KN]
-        X[X_KT, k] = law[LAW_KT]
     X[X_INTACT, k] = 1.0 if update and state[b] == BOND_INTACT else 0.0
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _uniform_rows(S, table, law):
+    """The rows that are the same for every bond, set once a pass: the pair table's with one
+    material, the stiffnesses with a law. A chunk's last block's spare columns are zeroed after."""
+    for k in range(BLOCK):
+        if table.shape[0] == 1:
+            pair_table_rows(k, S, table, 0, 0)
+        if law.shape[0] != 0:
+            S[X_KN, k] = law[LAW_KN]
+            S[X_KT, k] = law[LAW_KT]
+            S[X_SIGMA_MAX, k] = law[LAW_SIGMA]
+            S[X_TAU_MAX, k] = law[LAW_TAU]
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -265,13 +283,15 @@ def bond_loads(dt, step, update, contacts, breakage, rolling, P, B, bond_state, 
         last = np.uint64(chunk_particles[c + 1])  # bonds with j >= last are crossing
         clear_sums(chunk_particles[c], chunk_particles[c + 1], sum_force, sum_torque, sum_work)
         S = np.empty((N_ROWS, STRIDE))  # STRIDE: see contacts.py
+        _uniform_rows(S, table, law)
         for lo in range(chunk_bonds[c], chunk_bonds[c + 1], BLOCK):
             width = min(chunk_bonds[c + 1], lo + BLOCK) - lo
             for k in range(width):  # unsigned indices: numba tests signed ones for wrap-around (contacts.py)
                 _prefetch_bond(min(lo + k + AHEAD, last_bond), bond_i, bond_j, bond_state, fn, fs, mn, mb, normal,
                                hist, rel_vel, bond_radius, kn, kt, sigma_max, tau_max, reach, law)
                 _gather_bond(np.uint64(lo + k), k, S, pos, vel, omega, radius, inv_mass, mat, bond_i, bond_j, bond_state,
-                             fn, fs, mn, mb, normal, bond_radius, kn, kt, law, hist, table, update)
+                             fn, fs, mn, mb, normal, bond_radius, kn, kt, sigma_max, tau_max, reach, law, hist, table,
+                             update)
             for k in range(width, BLOCK):  # a chunk's last block's spare columns: computed, never used
                 for row in range(N_BOND_INPUT_ROWS):
                     S[row, k] = 0.0
@@ -288,64 +308,82 @@ def bond_loads(dt, step, update, contacts, breakage, rolling, P, B, bond_state, 
             else:
                 for k in range(BLOCK):
                     _bonded_pair_math(k, S, dt, False)
+            for k in range(BLOCK):
+                _decide(k, S, contacts, breakage, law)
             for k in range(width):
                 b = np.uint64(lo + k)
                 i = np.uint64(bond_i[b])
-                delta = S[Y_DELTA, k]
-                touching = contacts and delta > 0.0
-                if touching:
-                    check_overlap(i, bond_j[b], delta, radius[i], radius[bond_j[b]], diag)
+                j = np.uint64(bond_j[b])
+                if S[Y_EVENT, k] != 0.0:
+                    _record_events(b, k, S, i, j, step, breakage, pos, bond_state, event_step, event_sigma, event_tau,
+                                   event_pos, diag)
+                kept = S[Y_KEPT, k] != 0.0
                 # normal[b] is the pair's normal at its last step intact or touching: the bond's
                 # and, for a spring that is not zero, the contact's own history normal
+                new_normal = kept or S[Y_TOUCHING, k] != 0.0
                 for d in range(3):
-                    hist[b, d] = S[Y_HIST + d, k] if touching else 0.0
-                    if touching:
+                    hist[b, d] = S[Y_HIST + d, k]
+                    if new_normal:
                         normal[b, d] = S[Y_NV + d, k]
-                bonded = S[X_INTACT, k] != 0.0
-                if bonded:
-                    nv = col3(S, Y_NV, k)
-                    a_i = S[Y_AI, k]
-                    if S[Y_DIST, k] > _reach(b, k, S, law, reach):  # contact radii apart (MODEL.md section 4: loss)
-                        _retire(b, BOND_LOST, step, 0.0, 0.0, pos, i, a_i, nv, bond_state, event_step, event_sigma,
-                                event_tau, event_pos)
-                        bonded = False
-                    else:
-                        fn[b] = S[Y_FN, k]
-                        mn[b] = S[Y_MN, k]
-                        for d in range(3):
-                            fs[b, d] = S[Y_FS + d, k]
-                            mb[b, d] = S[Y_MB + d, k]
-                            normal[b, d] = nv[d]
-                            rel_vel[b, d] = S[Y_VREL + d, k]
-                        sigma = S[Y_SIGMA, k]
-                        tau = S[Y_TAU, k]
-                        if breakage and sigma >= (sigma_max[b] if law.shape[0] == 0 else law[LAW_SIGMA]):
-                            _retire(b, BOND_TENSILE, step, sigma, tau, pos, i, a_i, nv, bond_state, event_step,
-                                    event_sigma, event_tau, event_pos)
-                            bonded = False
-                        elif breakage and tau >= (tau_max[b] if law.shape[0] == 0 else law[LAW_TAU]):
-                            _retire(b, BOND_SHEAR, step, sigma, tau, pos, i, a_i, nv, bond_state, event_step,
-                                    event_sigma, event_tau, event_pos)
-                            bonded = False
-                j = np.uint64(bond_j[b])
-                add_loads(i, j, j < last, b, _kept(S, Y_CF, Y_BF, k, touching, bonded),
-                          _kept(S, Y_CTI, Y_BTI, k, touching, bonded), _kept(S, Y_CTJ, Y_BTJ, k, touching, bonded),
-                          S[Y_CWORK, k] if touching else 0.0, sum_force, sum_torque, sum_work, cross_force,
-                          cross_torque, cross_work)
+                if kept:
+                    fn[b] = S[Y_FN, k]
+                    mn[b] = S[Y_MN, k]
+                    for d in range(3):
+                        fs[b, d] = S[Y_FS + d, k]
+                        mb[b, d] = S[Y_MB + d, k]
+                        rel_vel[b, d] = S[Y_VREL + d, k]
+                add_loads(i, j, j < last, b, col3(S, Y_F, k), col3(S, Y_TI, k), col3(S, Y_TJ, k), S[Y_WORK, k],
+                          sum_force, sum_torque, sum_work, cross_force, cross_torque, cross_work)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _reach(b, k, S, law, reach):
-    """Bond b's reach, the distance at which its contact radii part (column k has its radii)."""
-    return reach[b] if law.shape[0] == 0 else law[LAW_REACH] * (S[X_RI, k] + S[X_RJ, k])
+def _decide(k, S, contacts, breakage, law):
+    """Column k, after its step: what the write-back keeps, in a loop of its own (it vectorises).
+
+    Y_KEPT: the bond's new state is stored (intact and its contact radii not apart, MODEL.md
+    section 4: loss; broken this step or not). Y_TOUCHING: the pair's contact acts. Y_EVENT: the
+    bond broke or was lost, or the pair overlaps too far (_record_events). Y_F, Y_TI, Y_TJ, Y_WORK,
+    over the contact's rows: the loads kept, the contact's if touching plus the bond's if still
+    bonded. Y_HIST: the spring, zero when apart."""
+    delta = S[Y_DELTA, k]
+    touching = contacts and delta > 0.0
+    intact = S[X_INTACT, k] != 0.0
+    reach = S[X_REACH, k] if law.shape[0] == 0 else law[LAW_REACH] * (S[X_RI, k] + S[X_RJ, k])
+    kept = intact and not S[Y_DIST, k] > reach
+    broken = breakage and (S[Y_SIGMA, k] >= S[X_SIGMA_MAX, k] or S[Y_TAU, k] >= S[X_TAU_MAX, k])
+    bonded = kept and not broken
+    overlap = touching and delta > MAX_OVERLAP_FRACTION * min(S[X_RI, k], S[X_RJ, k])
+    S[Y_KEPT, k] = 1.0 if kept else 0.0
+    S[Y_TOUCHING, k] = 1.0 if touching else 0.0
+    S[Y_EVENT, k] = 1.0 if (intact and not bonded) or overlap else 0.0
+    for row in range(3):
+        S[Y_F + row, k] = (S[Y_CF + row, k] if touching else 0.0) + (S[Y_BF + row, k] if bonded else 0.0)
+        S[Y_TI + row, k] = (S[Y_CTI + row, k] if touching else 0.0) + (S[Y_BTI + row, k] if bonded else 0.0)
+        S[Y_TJ + row, k] = (S[Y_CTJ + row, k] if touching else 0.0) + (S[Y_BTJ + row, k] if bonded else 0.0)
+        S[Y_HIST + row, k] = S[Y_HIST + row, k] if touching else 0.0
+    S[Y_WORK, k] = S[Y_CWORK, k] if touching else 0.0
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _kept(S, contact_row, bond_row, k, touching, bonded):
-    """The load of column k that is kept: the contact's if touching, plus the bond's if bonded."""
-    return ((S[contact_row, k] if touching else 0.0) + (S[bond_row, k] if bonded else 0.0),
-            (S[contact_row + 1, k] if touching else 0.0) + (S[bond_row + 1, k] if bonded else 0.0),
-            (S[contact_row + 2, k] if touching else 0.0) + (S[bond_row + 2, k] if bonded else 0.0))
+def _record_events(b, k, S, i, j, step, breakage, pos, state, event_step, event_sigma, event_tau, event_pos, diag):
+    """Column k's event (_decide's Y_EVENT), bond b of pair (i, j): a pair overlapping too far is
+    flagged; a bond lost or broken is retired, the loss first, then the tensile test, then the shear."""
+    if S[Y_TOUCHING, k] != 0.0:
+        check_overlap(i, j, S[Y_DELTA, k], S[X_RI, k], S[X_RJ, k], diag)
+    if S[X_INTACT, k] == 0.0:
+        return
+    nv = col3(S, Y_NV, k)
+    a_i = S[Y_AI, k]
+    sigma = S[Y_SIGMA, k]
+    tau = S[Y_TAU, k]
+    if S[Y_KEPT, k] == 0.0:
+        _retire(b, BOND_LOST, step, 0.0, 0.0, pos, i, a_i, nv, state, event_step, event_sigma, event_tau, event_pos)
+    elif breakage and sigma >= S[X_SIGMA_MAX, k]:
+        _retire(b, BOND_TENSILE, step, sigma, tau, pos, i, a_i, nv, state, event_step, event_sigma, event_tau,
+                event_pos)
+    elif breakage and tau >= S[X_TAU_MAX, k]:
+        _retire(b, BOND_SHEAR, step, sigma, tau, pos, i, a_i, nv, state, event_step, event_sigma, event_tau,
+                event_pos)
 
 
 @njit(cache=True, error_model="numpy", inline="always")

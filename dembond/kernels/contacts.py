@@ -162,8 +162,6 @@ def set3(S, row, k, v):
 def gather_contact(i, j, p, k, S, dx, vel, omega, radius, inv_mass, mat, hist, hist_normal, table):
     """Column k of a block: the contact inputs of pair (i, j) whose spring is hist[p], dx = x_j - x_i
     (rows X_DX to X_MU_R, shared with the bond blocks); the indices are np.uint64 (see pair_loads)."""
-    mi = np.uint64(mat[i])
-    mj = np.uint64(mat[j])
     for d in range(3):
         S[X_DX + d, k] = dx[d]
         S[X_VI + d, k] = vel[i, d]
@@ -176,6 +174,15 @@ def gather_contact(i, j, p, k, S, dx, vel, omega, radius, inv_mass, mat, hist, h
     S[X_RJ, k] = radius[j]
     S[X_INV_MI, k] = inv_mass[i]
     S[X_INV_MJ, k] = inv_mass[j]
+    if table.shape[0] != 1:  # one material: its rows are set once a pass (pair_table_rows)
+        pair_table_rows(k, S, table, mat[i], mat[j])
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def pair_table_rows(k, S, table, mat_i, mat_j):
+    """Column k's rows of the pair table (X_ESTAR to X_MU_R) for materials mat_i and mat_j."""
+    mi = np.uint64(mat_i)
+    mj = np.uint64(mat_j)
     S[X_ESTAR, k] = table[mi, mj, COL_ESTAR]
     S[X_GSTAR, k] = table[mi, mj, COL_GSTAR]
     S[X_BETA, k] = table[mi, mj, COL_BETA]
@@ -244,6 +251,9 @@ def pair_loads(pos, vel, omega, radius, inv_mass, mat, row_start, nbr, chunk_par
         last = np.uint64(chunk_particles[c + 1])  # pairs with j >= last are crossing
         clear_sums(chunk_particles[c], chunk_particles[c + 1], sum_force, sum_torque, sum_work)
         S = np.empty((N_ROWS, STRIDE))
+        if table.shape[0] == 1:  # one material: the same pair table rows for every pair (gather_contact)
+            for k in range(BLOCK):
+                pair_table_rows(k, S, table, 0, 0)
         col_i = np.empty(BLOCK, np.uint64)  # particle i and pair p of each column
         col_p = np.empty(BLOCK, np.uint64)
         i = chunk_particles[c]

@@ -93,6 +93,10 @@ UNBREAKABLE_PULLED = (POLY.replace("normal_strength: 1.0e7", "normal_strength: .
                       .replace("velocity: [0.3, 0.2, -2.0]", "velocity: [0.0, 0.0, 20.0]"))
 
 
+# The packing without bonds, crushed: some 60 of its listed pairs touch in 300 steps.
+CRUSHED_PACK = POLY[:POLY.index("bonds:\n")] + POLY[POLY.index("groups:\n"):]
+
+
 # The bed with friction: spinning spheres in the contact list (the bonded block has its contacts
 # evaluated with the bonds).
 FRICTIONAL_BED = BED.replace("friction: 0.0}", "friction: 0.5}")
@@ -179,6 +183,29 @@ def test_skipped_work_changes_no_bit(tmp_path, text, flag, steps):
     assert specialised.rebuilds > 1 or text is not BED, "the bed must rebuild its list (history carry)"
     if flag == FLAG_BOND_ARRAYS:  # the law's strengths, radii and reach must decide breaks and losses
         assert np.any(specialised.bond_state != 0), "the packing must break or lose bonds"
+
+
+@pytest.mark.parametrize("text", [BLOCK.format(strength="1.0e7", damping=0.7), CRUSHED_PACK],
+                         ids=["bond-pass", "contact-pass"])
+def test_one_materials_table_rows_set_once_a_pass_change_no_bit(tmp_path, text):
+    """With one material the bond and contact passes set the pair table's rows of their blocks once
+    a pass instead of reading them pair by pair (kernels/contacts.py gather_contact). The same table
+    padded to two materials, every entry the one pair's, takes the pair-by-pair path: same bits."""
+    path = tmp_path / "deck.yaml"
+    path.write_text(text)
+    once, _ = build_system(load_deck(path))
+    per_pair, _ = build_system(load_deck(path))
+    assert once.table.shape[0] == 1
+    per_pair.table = np.ascontiguousarray(np.repeat(np.repeat(per_pair.table, 2, axis=0), 2, axis=1))
+    for system in (once, per_pair):
+        system.initialise()
+        system.run(300)
+    for name in ("pos", "vel", "omega", "force", "bond_state", "bond_fn", "bond_fs", "hist", "energy"):
+        np.testing.assert_array_equal(getattr(once, name), getattr(per_pair, name), err_msg=name)
+    if once.bond_i.shape[0]:
+        assert np.any(once.bond_state != 0) and np.any(once.bond_hist != 0), "bonds must break, bonded pairs touch"
+    else:
+        assert np.count_nonzero(once.hist) > 50, "listed pairs must touch"
 
 
 def test_a_checkpoint_from_before_the_bond_law_resumes_on_the_bond_arrays(tmp_path):
