@@ -30,7 +30,8 @@ BOND_LOST = 3
 # touch nothing but that array (LLVM vectorises them: it would not with the particles' rows
 # gathered by index, with two arrays that might alias, or with calls to cos and sin inside), then
 # write the results back bond by bond. The same arithmetic runs for every bond; which results are
-# kept (bonded or broken, touching or apart, lost or broken this step) is decided on the way back.
+# kept (bonded or broken, touching or apart, lost or broken this step) is decided for the whole
+# block in one more vectorised loop (_decide), and the write-back looks bond by bond only at events.
 # input rows: the contact's (contacts.py, rows 0 to N_INPUT_ROWS - 1), whose spring normal
 # X_HIST_NORMAL is the bond's stored normal (layout.py Bonds), then the bond's
 X_FS, X_MB = N_INPUT_ROWS, N_INPUT_ROWS + 3
