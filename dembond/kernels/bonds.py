@@ -12,9 +12,10 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .contacts import (BLOCK, MAX_OVERLAP_FRACTION, N_INPUT_ROWS, STRIDE, X_BETA, X_DX, X_ESTAR, X_GSTAR, X_HIST, X_HIST_NORMAL, X_INV_MI,
-                       X_INV_MJ, X_MU_R, X_MU_S, X_RI, X_RJ, X_VI, X_VJ, X_WI, X_WJ, add_loads, check_overlap,
-                       clear_sums, col3, contact_math, effective_mass, gather_contact, pair_table_rows, set3)
+from .contacts import (BLOCK, MAX_OVERLAP_FRACTION, N_INPUT_ROWS, STRIDE, X_BETA, X_DX, X_ESTAR, X_GSTAR, X_HIST,
+                       X_HIST_NORMAL, X_INV_MI, X_INV_MJ, X_MU_R, X_MU_S, X_RI, X_RJ, X_VI, X_VJ, X_WI, X_WJ, add_loads,
+                       check_overlap, clear_sums, col3, contact_math, effective_mass, gather_contact, pair_table_rows,
+                       set3)
 from .layout import LAW_KN, LAW_KT, LAW_RADIUS, LAW_RATIO, LAW_REACH, LAW_SIGMA, LAW_TAU
 from .prefetch import prefetch
 from .vector import SERIES_LIMIT, carry_by, cos_sin, cos_sin_series, cross, dot
@@ -135,7 +136,8 @@ def _gather_bond(b, k, X, pos, vel, omega, radius, inv_mass, mat, bond_i, bond_j
 @njit(cache=True, error_model="numpy", inline="always")
 def _uniform_rows(S, table, law):
     """The rows that are the same for every bond, set once a pass: the pair table's with one
-    material, the stiffnesses with a law. A chunk's last block's spare columns are zeroed after."""
+    material, the stiffnesses and strengths with a law. A chunk's last block's spare columns are
+    zeroed after (their results are never used)."""
     for k in range(BLOCK):
         if table.shape[0] == 1:
             pair_table_rows(k, S, table, 0, 0)
@@ -290,9 +292,9 @@ def bond_loads(dt, step, update, contacts, breakage, rolling, P, B, bond_state, 
             for k in range(width):  # unsigned indices: numba tests signed ones for wrap-around (contacts.py)
                 _prefetch_bond(min(lo + k + AHEAD, last_bond), bond_i, bond_j, bond_state, fn, fs, mn, mb, normal,
                                hist, rel_vel, bond_radius, kn, kt, sigma_max, tau_max, reach, law)
-                _gather_bond(np.uint64(lo + k), k, S, pos, vel, omega, radius, inv_mass, mat, bond_i, bond_j, bond_state,
-                             fn, fs, mn, mb, normal, bond_radius, kn, kt, sigma_max, tau_max, reach, law, hist, table,
-                             update)
+                _gather_bond(np.uint64(lo + k), k, S, pos, vel, omega, radius, inv_mass, mat, bond_i, bond_j,
+                             bond_state, fn, fs, mn, mb, normal, bond_radius, kn, kt, sigma_max, tau_max, reach, law,
+                             hist, table, update)
             for k in range(width, BLOCK):  # a chunk's last block's spare columns: computed, never used
                 for row in range(N_BOND_INPUT_ROWS):
                     S[row, k] = 0.0
