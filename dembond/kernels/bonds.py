@@ -12,7 +12,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .contacts import (BLOCK, MAX_OVERLAP_FRACTION, N_INPUT_ROWS, STRIDE, X_BETA, X_DX, X_ESTAR, X_GSTAR, X_HIST,
+from .contacts import (BLOCK, MAX_OVERLAP_FRACTION, N_INPUT_ROWS, X_BETA, X_DX, X_ESTAR, X_GSTAR, X_HIST,
                        X_HIST_NORMAL, X_INV_MI, X_INV_MJ, X_MU_R, X_MU_S, X_RI, X_RJ, X_VI, X_VJ, X_WI, X_WJ, add_loads,
                        check_overlap, clear_sums, col3, contact_math, effective_mass, gather_contact, pair_table_rows,
                        set3)
@@ -50,7 +50,7 @@ assert N_BOND_INPUT_ROWS == Y_NV
 # bond_loads asks for each bond array's row this many bonds ahead (kernels/prefetch.py; measured at
 # 64,000 spheres, one thread: 64 ahead 66 ns per bond, 128 63.5, 256 65.6, 512 74.5, none 70). The
 # damping pass, with six bond arrays, gained nothing from it (three rounds, one thread).
-AHEAD = 2 * BLOCK
+AHEAD = 128
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -285,7 +285,7 @@ def bond_loads(dt, step, update, contacts, breakage, rolling, P, B, bond_state, 
     for c in prange(chunk_bonds.shape[0] - 1):
         last = np.uint64(chunk_particles[c + 1])  # bonds with j >= last are crossing
         clear_sums(chunk_particles[c], chunk_particles[c + 1], sum_force, sum_torque, sum_work)
-        S = np.empty((N_ROWS, STRIDE))  # STRIDE: see contacts.py
+        S = np.empty((N_ROWS, BLOCK))
         _uniform_rows(S, table, law)
         for lo in range(chunk_bonds[c], chunk_bonds[c + 1], BLOCK):
             width = min(chunk_bonds[c + 1], lo + BLOCK) - lo
@@ -493,7 +493,7 @@ def bond_damping(omega, B, alpha_n, alpha_t):
     for c in prange(chunk_bonds.shape[0] - 1):
         last = np.uint64(chunk_particles[c + 1])  # bonds with j >= last are crossing
         clear_sums(chunk_particles[c], chunk_particles[c + 1], sum_force, sum_torque, no_work)
-        S = np.empty((N_DAMP_ROWS, STRIDE))  # STRIDE: see contacts.py
+        S = np.empty((N_DAMP_ROWS, BLOCK))
         for lo in range(chunk_bonds[c], chunk_bonds[c + 1], BLOCK):
             width = min(chunk_bonds[c + 1], lo + BLOCK) - lo
             for k in range(width):

@@ -129,11 +129,10 @@ def check_overlap(i, j, delta, ri, rj, diag):
 # then the results are written back pair by pair. Only touching pairs enter a block (about half of
 # the listed pairs in a dense packing), so no lane but a partial block's spare ones computes a
 # contact that is thrown away.
-BLOCK = 64
-# Scratch rows are STRIDE doubles long, the last 8 unused: 512 bytes apart, the entries of one
-# column (the gather and the write-back go column by column) would all fall in 8 of the 64 sets of
-# a 32 KB 8-way L1 and evict each other (measured: 5-10% of the pass).
-STRIDE = BLOCK + 8
+# A block of 16 keeps the bond pass's scratch (94 rows, 12 KB) in L1: on the Intel Xeon that runs
+# the benchmarks, blocks of 16 made the bond pass 14 % faster than blocks of 64 (whose 48 KB
+# scratch spilled to L2), 32 8 %, 8 6 % (README, Speed).
+BLOCK = 16
 # input rows (the first N_INPUT_ROWS of a bond block too: kernels/bonds.py)
 X_DX, X_VI, X_VJ, X_WI, X_WJ, X_HIST, X_HIST_NORMAL = 0, 3, 6, 9, 12, 15, 18
 X_RI, X_RJ, X_INV_MI, X_INV_MJ, X_ESTAR, X_GSTAR, X_BETA, X_MU_S, X_MU_R = range(21, 30)
@@ -250,7 +249,7 @@ def pair_loads(pos, vel, omega, radius, inv_mass, mat, row_start, nbr, chunk_par
     for c in prange(chunk_pairs.shape[0] - 1):
         last = np.uint64(chunk_particles[c + 1])  # pairs with j >= last are crossing
         clear_sums(chunk_particles[c], chunk_particles[c + 1], sum_force, sum_torque, sum_work)
-        S = np.empty((N_ROWS, STRIDE))
+        S = np.empty((N_ROWS, BLOCK))
         if table.shape[0] == 1:  # one material: the same pair table rows for every pair (gather_contact)
             for k in range(BLOCK):
                 pair_table_rows(k, S, table, 0, 0)

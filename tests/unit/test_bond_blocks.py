@@ -133,7 +133,9 @@ def test_each_bond_gets_the_result_it_gets_alone(tmp_path):
     # the per-bond property arrays (no bond law), edited below so that bonds retire in every way
     bonds = _chunked(system, system._bonds._replace(law=system._bonds.law[:0]))
     m = bonds.i.shape[0]
-    assert m > 3 * BLOCK and m % BLOCK != 0, "the scene must fill several blocks and leave a partial one"
+    per_chunk = np.diff(bonds.chunk_bonds)
+    assert per_chunk.max() > 3 * BLOCK and (per_chunk % BLOCK != 0).any(), \
+        "the scene must fill several blocks and leave a partial one"
     # make this step retire bonds in every way: lost (reach below the distance), tensile, shear
     intact = np.flatnonzero(bonds.state == BOND_INTACT)
     bonds.reach[intact[::11]] = 0.0
