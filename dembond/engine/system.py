@@ -183,9 +183,11 @@ class System:
         bond_rev_start, bond_rev = reverse_index(n, bond_start, self.bond_j)
         blocks = make_blocks(n)
         nb = blocks.shape[0] - 1
+        loaded = bool(np.any(self.f_ext) or np.any(self.t_ext))  # without applied loads the kernels skip them
         self._particles = Particles(self.pos, self.vel, self.omega, self.force, self.torque, self.radius,
                                     self.mass, self.inv_mass, self.inv_inertia, self.mat, self.driven,
-                                    self.drive_vel, self.f_ext, self.t_ext, self.x_ref, self.energy)
+                                    self.drive_vel, self.f_ext if loaded else self.f_ext[:0],
+                                    self.t_ext if loaded else self.t_ext[:0], self.x_ref, self.energy)
         pair_chunks = sum_chunks(n, self.row_start, rev_start, rev_pair)
         listed = n if npair else 0  # with an empty list the passes skip the pair sums
         self._pairs = Pairs(self.row_start, self.nbr, rev_start, rev_pair, pair_chunks[2], pair_chunks[1],

@@ -9,6 +9,7 @@ from collections import namedtuple
 Particles = namedtuple("Particles", [
     "pos", "vel", "omega", "force", "torque", "radius", "mass", "inv_mass", "inv_inertia", "mat", "driven",
     "drive_vel", "f_ext", "t_ext", "x_ref", "energy"])
+# f_ext, t_ext: applied loads per particle; both empty when there are none (the kernels skip them).
 # energy[N, N_ENERGY]: cumulative per-particle ledger terms (engine/ledger.py): work taken by contacts
 # (damping, tangential force, rolling), by particle damping, work done by drives and by loads, and
 # work taken by the bond damping loads on the particle.

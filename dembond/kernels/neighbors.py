@@ -118,23 +118,28 @@ def build_half_list(pos, radius, skin):
     return row_start, nbr
 
 
-# Particles per summing chunk, at least: the pairs or bonds of a chunk whose j lies beyond it pay a
-# per-item store and a gather (at 4096: 24 % of the bonds of the 64,000-sphere FCC block, 18 % of the
-# pairs of the 40,000-sphere settled bed, in 8 chunks each). The count is a power of two so that it
-# splits evenly over 2 or 4 threads.
+# Summing chunks: the pairs or bonds of a chunk whose j lies beyond it pay a per-item store and a
+# gather (24 % of the bonds of the 64,000-sphere FCC block in 8 chunks, 10 % in 4). A chunk holds at
+# least CHUNK_PARTICLES particles; beyond PARALLEL_CHUNKS chunks (enough for 2 or 4 threads) the
+# count only grows while chunks keep LARGE_CHUNK_PARTICLES. Whole step of that block, 4 chunks
+# against 8, paired in one process: x0.972 on 2 threads, x0.969 on 1 (README, Speed). The count is
+# a power of two so that it splits evenly over 2 or 4 threads.
 CHUNK_PARTICLES = 4096
+PARALLEL_CHUNKS = 4
+LARGE_CHUNK_PARTICLES = 32768
 MAX_CHUNKS = 64
 
 
 def sum_chunks(n, row_start, rev_start, rev, count=0):
     """(chunk_particles, chunk_rows, cross_end) of a CSR half list (pairs or bonds, rows by i, j > i)
-    cut into `count` chunks of consecutive particles (0: by CHUNK_PARTICLES): chunk c holds the
+    cut into `count` chunks of consecutive particles (0: by the sizes above): chunk c holds the
     particles chunk_particles[c] to chunk_particles[c + 1] - 1 and their rows, entries chunk_rows[c]
     to chunk_rows[c + 1] - 1; cross_end[j] ends j's reverse rows (from rev_start[j]) whose i lies in
     an earlier chunk. Fixed by n and the list alone, never by the thread count (kernels/layout.py)."""
     if count == 0:
         count = 1
-        while 2 * count * CHUNK_PARTICLES <= n and count < MAX_CHUNKS:
+        while count < MAX_CHUNKS and 2 * count * (CHUNK_PARTICLES if count < PARALLEL_CHUNKS
+                                                  else LARGE_CHUNK_PARTICLES) <= n:
             count *= 2
     chunk_particles = np.linspace(0, n, count + 1).astype(np.int64)
     chunk_rows = row_start[chunk_particles]

@@ -148,6 +148,9 @@ def kick_drift(dt, half_skin, P, K):
         blk_max[b] = m
 
 
+ZERO6 = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+
+
 @njit(cache=True, error_model="numpy", inline="always")
 def _chunk_sums(i, sum_force, sum_torque, sum_work, rev_start, cross_end, rev, cross_force, cross_torque,
                 cross_work, active, ledger, taken):
@@ -194,9 +197,10 @@ def _finish_particle(i, dt, half_skin, damp_t, damp_r, kick, drift_next, spin, p
                 taken += c * omega[i, d]
         if kick:
             energy[i, ENERGY_PARTICLE_DAMPING] += taken * dt
-            energy[i, ENERGY_LOAD] += dt * (f_ext[i, 0] * vel[i, 0] + f_ext[i, 1] * vel[i, 1]
-                                            + f_ext[i, 2] * vel[i, 2] + t_ext[i, 0] * omega[i, 0]
-                                            + t_ext[i, 1] * omega[i, 1] + t_ext[i, 2] * omega[i, 2])
+            if f_ext.shape[0] != 0:
+                energy[i, ENERGY_LOAD] += dt * (f_ext[i, 0] * vel[i, 0] + f_ext[i, 1] * vel[i, 1]
+                                                + f_ext[i, 2] * vel[i, 2] + t_ext[i, 0] * omega[i, 0]
+                                                + t_ext[i, 1] * omega[i, 1] + t_ext[i, 2] * omega[i, 2])
     elif kick:  # the drive holds the velocity against the loads: it does -F.v of work
         energy[i, ENERGY_DRIVE] -= dt * (force[i, 0] * vel[i, 0] + force[i, 1] * vel[i, 1]
                                          + force[i, 2] * vel[i, 2])
@@ -230,6 +234,7 @@ def gather_loads(dt, gravity, kick, finish, drift_next, half_skin, damp_t, damp_
     acc, ang_acc = B.acc, B.ang_acc
     every = C.touching[:0]  # no mask: every bond counts (its crossing entries are written every step)
     listed = c_sum_f.shape[0] != 0
+    loaded = f_ext.shape[0] != 0  # applied loads (empty arrays: none)
     bonded = b_sum_f.shape[0] != 0
     damped = bonded and not finish
     gravity_on = K.flags[FLAG_GRAVITY] != 0
@@ -258,12 +263,13 @@ def gather_loads(dt, gravity, kick, finish, drift_next, half_skin, damp_t, damp_
                 bfx, bfy, bfz, btx, bty, btz, taken = _chunk_sums(i, b_sum_f, b_sum_t, b_sum_w, b_rev_start, b_cross_end,
                                                                   b_rev, b_cross_f, b_cross_t, b_cross_w, every, ledger,
                                                                   taken)
-            fx += f_ext[i, 0] + bfx
-            fy += f_ext[i, 1] + bfy
-            fz += f_ext[i, 2] + bfz
-            tx += t_ext[i, 0] + btx
-            ty += t_ext[i, 1] + bty
-            tz += t_ext[i, 2] + btz
+            ex = (f_ext[i, 0], f_ext[i, 1], f_ext[i, 2], t_ext[i, 0], t_ext[i, 1], t_ext[i, 2]) if loaded else ZERO6
+            fx += ex[0] + bfx
+            fy += ex[1] + bfy
+            fz += ex[2] + bfz
+            tx += ex[3] + btx
+            ty += ex[4] + bty
+            tz += ex[5] + btz
             if ledger:
                 energy[i, ENERGY_CONTACT] += 0.5 * taken  # each pair's work is shared by its two bodies
             for w in range(nw):
