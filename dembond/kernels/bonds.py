@@ -47,9 +47,10 @@ Y_KEPT, Y_TOUCHING, Y_EVENT = range(91, 94)
 Y_F, Y_TI, Y_TJ, Y_WORK = Y_CF, Y_CTI, Y_CTJ, Y_CWORK
 N_ROWS = 94
 assert N_BOND_INPUT_ROWS == Y_NV
-# bond_loads asks for each bond array's row this many bonds ahead (kernels/prefetch.py; measured at
-# 64,000 spheres, one thread: 64 ahead 66 ns per bond, 128 63.5, 256 65.6, 512 74.5, none 70). The
-# damping pass, with six bond arrays, gained nothing from it (three rounds, one thread).
+# bond_loads asks for each bond array's row this many bonds ahead (kernels/prefetch.py; measured on
+# the AMD EPYC at 64,000 spheres, one thread: 64 ahead 66 ns per bond, 128 63.5, 256 65.6, 512 74.5,
+# none 70; on the Intel Xeon 32, 64 and 256 were within 1 % of 128). The damping pass, with six
+# bond arrays, gained nothing from it (three rounds, one thread).
 AHEAD = 128
 
 

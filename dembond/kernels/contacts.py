@@ -129,9 +129,9 @@ def check_overlap(i, j, delta, ri, rj, diag):
 # then the results are written back pair by pair. Only touching pairs enter a block (about half of
 # the listed pairs in a dense packing), so no lane but a partial block's spare ones computes a
 # contact that is thrown away.
-# A block of 16 keeps the bond pass's scratch (94 rows, 12 KB) in L1: on the Intel Xeon that runs
-# the benchmarks, blocks of 16 made the bond pass 14 % faster than blocks of 64 (whose 48 KB
-# scratch spilled to L2), 32 8 %, 8 6 % (README, Speed).
+# A block of 16 keeps the bond pass's scratch (94 rows, 12 KB) in L1. On the Intel Xeon that runs
+# the benchmarks, the bond pass ran 14 % faster in blocks of 16 than in blocks of 64 (whose 48 KB
+# scratch spilled to L2), 9 % faster in blocks of 32 and 7 % in blocks of 8 (README, Speed).
 BLOCK = 16
 # input rows (the first N_INPUT_ROWS of a bond block too: kernels/bonds.py)
 X_DX, X_VI, X_VJ, X_WI, X_WJ, X_HIST, X_HIST_NORMAL = 0, 3, 6, 9, 12, 15, 18
