@@ -14,7 +14,7 @@ from numba import njit, prange
 
 from .contacts import (BLOCK, MAX_OVERLAP_FRACTION, N_INPUT_ROWS, X_BETA, X_DX, X_ESTAR, X_GSTAR, X_HIST,
                        X_HIST_NORMAL, X_INV_MI, X_INV_MJ, X_MU_R, X_MU_S, X_RI, X_RJ, X_VI, X_VJ, X_WI, X_WJ, add_loads,
-                       check_overlap, clear_sums, col3, contact_math, effective_mass, gather_contact, pair_table_rows,
+                       check_overlap, clear_sums, col3, contact_math, effective_mass, gather_contact, one_material_rows,
                        set3)
 from .layout import LAW_KN, LAW_KT, LAW_RADIUS, LAW_RATIO, LAW_REACH, LAW_SIGMA, LAW_TAU
 from .prefetch import prefetch
@@ -139,10 +139,9 @@ def _uniform_rows(S, table, law):
     """The rows that are the same for every bond, set once a pass: the pair table's with one
     material, the stiffnesses and strengths with a law. A chunk's last block's spare columns are
     zeroed after (their results are never used)."""
-    for k in range(BLOCK):
-        if table.shape[0] == 1:
-            pair_table_rows(k, S, table, 0, 0)
-        if law.shape[0] != 0:
+    one_material_rows(S, table)
+    if law.shape[0] != 0:
+        for k in range(BLOCK):
             S[X_KN, k] = law[LAW_KN]
             S[X_KT, k] = law[LAW_KT]
             S[X_SIGMA_MAX, k] = law[LAW_SIGMA]

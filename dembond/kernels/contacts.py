@@ -173,8 +173,17 @@ def gather_contact(i, j, p, k, S, dx, vel, omega, radius, inv_mass, mat, hist, h
     S[X_RJ, k] = radius[j]
     S[X_INV_MI, k] = inv_mass[i]
     S[X_INV_MJ, k] = inv_mass[j]
-    if table.shape[0] != 1:  # one material: its rows are set once a pass (pair_table_rows)
+    if table.shape[0] != 1:  # one material: its rows are set once a pass (one_material_rows)
         pair_table_rows(k, S, table, mat[i], mat[j])
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def one_material_rows(S, table):
+    """With one material, every column's pair table rows, set once a pass (gather_contact then
+    leaves them alone; a chunk's last block's spare columns are zeroed after, unused)."""
+    if table.shape[0] == 1:
+        for k in range(BLOCK):
+            pair_table_rows(k, S, table, 0, 0)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -250,9 +259,7 @@ def pair_loads(pos, vel, omega, radius, inv_mass, mat, row_start, nbr, chunk_par
         last = np.uint64(chunk_particles[c + 1])  # pairs with j >= last are crossing
         clear_sums(chunk_particles[c], chunk_particles[c + 1], sum_force, sum_torque, sum_work)
         S = np.empty((N_ROWS, BLOCK))
-        if table.shape[0] == 1:  # one material: the same pair table rows for every pair (gather_contact)
-            for k in range(BLOCK):
-                pair_table_rows(k, S, table, 0, 0)
+        one_material_rows(S, table)
         col_i = np.empty(BLOCK, np.uint64)  # particle i and pair p of each column
         col_p = np.empty(BLOCK, np.uint64)
         i = chunk_particles[c]
