@@ -22,8 +22,7 @@ STATE_FIELDS = (
     "pos", "vel", "omega", "force", "torque", "radius", "mass", "inv_mass", "inv_inertia", "mat",
     "driven", "drive_vel", "f_ext", "t_ext", "x_ref", "step", "row_start", "nbr", "hist", "hist_normal",
     "table", "gravity", "wall_motion", "wall_p0", "wall_v", "wall_amp", "wall_param", "wall_kind", "wall_normal",
-    "wall_radius", "wall_length", "wall_table", "wall_hist", "wall_hist_normal", "wall_force", "wall_moment",
-    "wall_work", "energy",
+    "wall_radius", "wall_length", "wall_table", "wall_hist", "wall_hist_normal", "wall_force", "wall_moment", "wall_work", "energy",
 ) + tuple(f"bond_{name}" for name in (
     "i", "j", "state", "fn", "fs", "mn", "mb", "normal", "radius", "kn", "kt", "sigma_max", "tau_max", "reach",
     "event_step", "event_sigma", "event_tau", "event_pos", "damping", "hist", "law")
@@ -198,16 +197,13 @@ class System:
                             np.ones(npair, np.bool_))  # all "touching": the first pass clears those apart
         chunk_particles, chunk_bonds, cross_end = sum_chunks(n, bond_start, bond_rev_start, bond_rev)
         summed = n if nbond else 0  # without bonds the gather skips the bond sums
-        # The passes read both particle indices of every bond every step: as 32-bit copies they ran
-        # 10 % faster (bond pass and damping pass, block 64k, README Speed). 2^31 particles would
-        # take terabytes: 32 bits always suffice.
         self._bonds = Bonds(bond_rev_start, bond_rev, cross_end, chunk_bonds, chunk_particles,
-                            self.bond_i.astype(np.int32), self.bond_j.astype(np.int32), self.bond_state, self.bond_fn,
-                            self.bond_fs, self.bond_mn, self.bond_mb, self.bond_normal, self.bond_radius,
-                            self.bond_kn, self.bond_kt, self.bond_sigma_max, self.bond_tau_max, self.bond_reach,
-                            np.zeros((nbond, 3)), np.zeros((summed, 3)), np.zeros((summed, 3)), np.zeros(summed),
-                            np.zeros((nbond, 3)), np.zeros((nbond, 3)), np.zeros(nbond), self.bond_event_step,
-                            self.bond_event_sigma, self.bond_event_tau, self.bond_event_pos, self.bond_damping,
+                            self.bond_i, self.bond_j, self.bond_state, self.bond_fn, self.bond_fs, self.bond_mn,
+                            self.bond_mb, self.bond_normal, self.bond_radius, self.bond_kn, self.bond_kt,
+                            self.bond_sigma_max, self.bond_tau_max, self.bond_reach, np.zeros((nbond, 3)),
+                            np.zeros((summed, 3)), np.zeros((summed, 3)), np.zeros(summed), np.zeros((nbond, 3)),
+                            np.zeros((nbond, 3)), np.zeros(nbond), self.bond_event_step, self.bond_event_sigma,
+                            self.bond_event_tau, self.bond_event_pos, self.bond_damping,
                             pair_effective(self.inv_mass, self.bond_i, self.bond_j),
                             pair_effective(self.inv_inertia, self.bond_i, self.bond_j), np.zeros((summed, 3)),
                             np.zeros((summed, 3)), self.bond_hist,

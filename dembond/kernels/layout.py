@@ -31,7 +31,6 @@ Pairs = namedtuple("Pairs", [
 # on j in cross_* instead, and j's gather adds them: they are the first cross_end[j] - rev_start[j]
 # entries of j's reverse rows (rev_start/rev_bond: the bonds with j as second body, sorted by i).
 # The bond pass fills sum_*/cross_* with the bonds' loads, the damping pass then with the damping's.
-# i, j: 32-bit copies of the System's bond_i, bond_j (engine/system.py _derive).
 Bonds = namedtuple("Bonds", [
     "rev_start", "rev_bond", "cross_end", "chunk_bonds", "chunk_particles", "i", "j", "state", "fn",
     "fs", "mn", "mb", "normal", "radius", "kn", "kt", "sigma_max", "tau_max", "reach", "rel_vel", "sum_force",
