@@ -160,7 +160,9 @@ def summarize(run_dir, plots):
 @click.option("--rounds", type=click.IntRange(min=1), default=3, show_default=True,
               help="Interleaved rounds; the table reports medians and per-round ratios.")
 @click.option("--peers", is_flag=True, help="Also run the installed peer codes (LAMMPS, LIGGGHTS) on the same scenes.")
-@click.option("--general", is_flag=True, help="Also run the general kernels, and each specialisation switched off alone, to measure what they buy.")
+@click.option("--general", is_flag=True,
+              help="Also run the general kernels, and each specialisation switched off alone, to measure what they "
+                   "buy.")
 @click.option("--accuracy", is_flag=True, help="Run time against error instead: time-step sweeps (Pareto table, plot).")
 @click.option("--quick", is_flag=True, help="With --accuracy: a small sweep (seconds).")
 @click.option("--output", "-o", "out_dir", type=click.Path(file_okay=False), default=None,

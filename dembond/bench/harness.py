@@ -136,8 +136,9 @@ def _peer_ratios(members, by_round, scene, threads):
 
 def format_table(table: list[dict]) -> str:
     wide = max([11] + [len(t["variant"]) for t in table])
-    head = f"{'scene':24s} {'code':9s} {'variant':{wide}s} {'thr':>3s} {'runs':>4s} {'N':>7s} {'bonds':>7s} " \
-           f"{'cont/p':>6s} {'compile':>7s} {'setup':>6s} {'stepping':>8s} {'M p-steps/s':>11s} {'M b-steps/s':>11s}  ratios"
+    head = (f"{'scene':24s} {'code':9s} {'variant':{wide}s} {'thr':>3s} {'runs':>4s} {'N':>7s} {'bonds':>7s} "
+            f"{'cont/p':>6s} {'compile':>7s} {'setup':>6s} {'stepping':>8s} {'M p-steps/s':>11s} "
+            f"{'M b-steps/s':>11s}  ratios")
     lines = [head, "-" * len(head)]
     for t in table:
         rate = t.get("particle_steps_per_s")

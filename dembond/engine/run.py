@@ -136,7 +136,8 @@ class RunController:
             force = float(np.linalg.norm(self.system.wall_force[w]))
             peak = self.peak_wall_force[name]
             if peak > 0.0 and force < drop["fraction"] * peak:
-                return f"force on wall '{name}' fell to {force:.4g} N, below {drop['fraction']} of its peak {peak:.4g} N"
+                return (f"force on wall '{name}' fell to {force:.4g} N, below {drop['fraction']} of its peak "
+                        f"{peak:.4g} N")
         return None
 
     def _events(self, step):

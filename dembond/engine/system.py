@@ -22,7 +22,8 @@ STATE_FIELDS = (
     "pos", "vel", "omega", "force", "torque", "radius", "mass", "inv_mass", "inv_inertia", "mat",
     "driven", "drive_vel", "f_ext", "t_ext", "x_ref", "step", "row_start", "nbr", "hist", "hist_normal",
     "table", "gravity", "wall_motion", "wall_p0", "wall_v", "wall_amp", "wall_param", "wall_kind", "wall_normal",
-    "wall_radius", "wall_length", "wall_table", "wall_hist", "wall_hist_normal", "wall_force", "wall_moment", "wall_work", "energy",
+    "wall_radius", "wall_length", "wall_table", "wall_hist", "wall_hist_normal", "wall_force", "wall_moment",
+    "wall_work", "energy",
 ) + tuple(f"bond_{name}" for name in (
     "i", "j", "state", "fn", "fs", "mn", "mb", "normal", "radius", "kn", "kt", "sigma_max", "tau_max", "reach",
     "event_step", "event_sigma", "event_tau", "event_pos", "damping", "hist", "law")

@@ -260,9 +260,9 @@ def gather_loads(dt, gravity, kick, finish, drift_next, half_skin, damp_t, damp_
                                                             0.0)
             bfx = bfy = bfz = btx = bty = btz = 0.0
             if bonded:
-                bfx, bfy, bfz, btx, bty, btz, taken = _chunk_sums(i, b_sum_f, b_sum_t, b_sum_w, b_rev_start, b_cross_end,
-                                                                  b_rev, b_cross_f, b_cross_t, b_cross_w, every, ledger,
-                                                                  taken)
+                bfx, bfy, bfz, btx, bty, btz, taken = _chunk_sums(i, b_sum_f, b_sum_t, b_sum_w, b_rev_start,
+                                                                  b_cross_end, b_rev, b_cross_f, b_cross_t, b_cross_w,
+                                                                  every, ledger, taken)
             ex = (f_ext[i, 0], f_ext[i, 1], f_ext[i, 2], t_ext[i, 0], t_ext[i, 1], t_ext[i, 2]) if loaded else ZERO6
             fx += ex[0] + bfx
             fy += ex[1] + bfy

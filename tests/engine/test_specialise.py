@@ -47,7 +47,8 @@ interactions:
   - {materials: [glass, glass], restitution: 0.5, friction: 0.0}
 particles:
   - material: glass
-    lattice: {kind: hcp, region: {box: {min: [0, 0, 0.001], max: [0.006, 0.006, 0.008]}}, radius: 5.0e-4, spacing: 1.05e-3}
+    lattice: {kind: hcp, region: {box: {min: [0, 0, 0.001], max: [0.006, 0.006, 0.008]}}, radius: 5.0e-4,
+              spacing: 1.05e-3}
 walls:
   - {name: floor, material: glass, plane: {point: [0, 0, 0], normal: [0, 0, 1]}}
   - {name: x0, material: glass, plane: {point: [0, 0, 0], normal: [1, 0, 0]}}

@@ -61,7 +61,8 @@ def test_calibration_recovers_known_bond_parameters(tmp_path):
     assert "# A small uniaxial compression (UCS) specimen" in calibrated.read_text()  # the deck's comments kept
 
     attempts = [c["attempts"] for k in range(1, len(iterations) + 1)
-                for c in json.loads((tmp_path / "cal" / "iterations" / f"{k:02d}" / "manifest.json").read_text())["cases"]]
+                for c in json.loads((tmp_path / "cal" / "iterations" / f"{k:02d}" / "manifest.json")
+                                    .read_text())["cases"]]
     again = _invoke("calibrate", path)
     assert again.exit_code == 0, again.output
     assert json.loads((tmp_path / "cal" / "history.json").read_text())["iterations"] == iterations

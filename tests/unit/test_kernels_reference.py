@@ -422,7 +422,8 @@ def test_pair_loads_rotation_is_objective():
 def wall_arrays(walls):
     nw = len(walls)
     arrays = dict(wall_kind=np.zeros(nw, np.int64), wall_motion=np.zeros(nw, np.int64), wall_p0=np.zeros((nw, 3)),
-                  wall_v=np.zeros((nw, 3)), wall_param=np.zeros((nw, 3)), wall_amp=np.zeros((nw, 3)), wall_normal=np.zeros((nw, 3)),
+                  wall_v=np.zeros((nw, 3)), wall_param=np.zeros((nw, 3)), wall_amp=np.zeros((nw, 3)),
+                  wall_normal=np.zeros((nw, 3)),
                   wall_radius=np.zeros(nw), wall_length=np.zeros(nw))
     for w, spec in enumerate(walls):
         arrays["wall_p0"][w] = spec["point"]
@@ -586,7 +587,8 @@ def test_wall_contact_via_deck(tmp_path, seed):
                      f"restitution: {v['restitution']!r}, friction: {v['friction']!r}, "
                      f"rolling_friction: {v['rolling_friction']!r}}}" for k, v in LAWS.items())
     deck_text = (f"name: walls\nmaterials:\n{mats}\ninteractions:\n{laws}\nparticles:\n" + "\n".join(sources)
-                 + f"\nwalls:\n  - {{name: floor, material: tool, plane: {{point: {fmt(point)}, normal: {fmt(normal)}}}}}"
+                 + "\nwalls:\n"
+                 + f"  - {{name: floor, material: tool, plane: {{point: {fmt(point)}, normal: {fmt(normal)}}}}}"
                  + f"\n  - {{name: ball, material: tool, sphere: {{center: {fmt(centre)}, radius: {rw!r}}}}}"
                  + "\ntime: {end: 1.0e-4}\n")
     path = tmp_path / "walls.yaml"

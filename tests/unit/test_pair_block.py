@@ -167,7 +167,8 @@ def summed_as_laid_out(want, row_start, nbr, chunk_particles):
     pairs only; a crossing pair's loads on j per pair (NaN where pair_loads writes nothing)."""
     n, m = len(row_start) - 1, len(nbr)
     sums = dict(sum_force=np.zeros((n, 3)), sum_torque=np.zeros((n, 3)), sum_work=np.zeros(n),
-                cross_force=np.full((m, 3), np.nan), cross_torque=np.full((m, 3), np.nan), cross_work=np.full(m, np.nan))
+                cross_force=np.full((m, 3), np.nan), cross_torque=np.full((m, 3), np.nan),
+                cross_work=np.full(m, np.nan))
     for c in range(len(chunk_particles) - 1):
         last = chunk_particles[c + 1]
         for i in range(chunk_particles[c], last):

@@ -33,7 +33,8 @@ def _write_run(run_dir, resolved, columns, events=(), bonds=None, radius=None):
     run_dir.mkdir(parents=True, exist_ok=True)
     (run_dir / "resolved.yaml").write_text(yaml.safe_dump(resolved, sort_keys=False))
     n = len(columns["time"])
-    (run_dir / "run_info.json").write_text(json.dumps({"status": "finished", "steps": n, "time": float(columns["time"][-1])}))
+    info = {"status": "finished", "steps": n, "time": float(columns["time"][-1])}
+    (run_dir / "run_info.json").write_text(json.dumps(info))
     base = {"step": np.arange(n), "bonds_intact": np.zeros(n), "kinetic_energy": np.zeros(n),
             "coordination": np.zeros(n), "contacts": np.zeros(n), **{c: np.zeros(n) for c in COUNTS}}
     table = {"time": columns["time"], **base, **columns}
