@@ -10,8 +10,8 @@ import math
 import numpy as np
 
 from ..kernels.hertz import COL_MU_R, COL_MU_S
-from ..kernels.layout import (FLAG_BOND_ARRAYS, FLAG_BONDED_IN_LIST, FLAG_BREAKAGE, FLAG_EVERY_WALL, FLAG_FRICTION,
-                              FLAG_GRAVITY, FLAG_ROLLING, FLAG_SPIN, N_FLAGS)
+from ..kernels.layout import (FLAG_APPLIED_LOADS, FLAG_BOND_ARRAYS, FLAG_BONDED_IN_LIST, FLAG_BREAKAGE,
+                              FLAG_EVERY_WALL, FLAG_FRICTION, FLAG_GRAVITY, FLAG_ROLLING, FLAG_SPIN, N_FLAGS)
 from .bonding import bond_law
 
 
@@ -19,7 +19,7 @@ from .bonding import bond_law
 FLAG_NAMES = {FLAG_BONDED_IN_LIST: "bonded-pair-search", FLAG_BREAKAGE: "strength-tests",
               FLAG_FRICTION: "tangential-history", FLAG_SPIN: "spin-integration", FLAG_GRAVITY: "gravity",
               FLAG_EVERY_WALL: "far-wall-tests", FLAG_BOND_ARRAYS: "per-bond-properties",
-              FLAG_ROLLING: "rolling-torques"}
+              FLAG_ROLLING: "rolling-torques", FLAG_APPLIED_LOADS: "applied-loads"}
 
 
 def scene_flags(deck, system, general=False):
@@ -43,6 +43,8 @@ def scene_flags(deck, system, general=False):
     # own torques; without any of them every spin keeps its initial value.
     flags[FLAG_SPIN] = int(friction or rolling or bonds is not None or bool(np.any(system.t_ext != 0.0)))
     flags[FLAG_GRAVITY] = int(bool(np.any(system.gravity != 0.0)))
+    # The deck's applied loads are set at setup and never change during a run.
+    flags[FLAG_APPLIED_LOADS] = int(bool(np.any(system.f_ext != 0.0) or np.any(system.t_ext != 0.0)))
     flags[FLAG_ROLLING] = int(rolling)  # (a wall's rolling torque is tested per contact, as before)
     # A fixed wall is only tested for the particles that were near it at the last list rebuild.
     flags[FLAG_EVERY_WALL] = int(len(deck.walls) == 0)

@@ -12,8 +12,9 @@ import numpy as np
 from ..kernels.bonds import pair_effective
 from ..kernels.contacts import STATUS_OK, STATUS_REBUILD, STATUS_UNSTABLE
 from ..kernels.neighbors import build_half_list, carry_history, drop_listed, find_pairs, reverse_index, sum_chunks
-from ..kernels.layout import (ENERGY_BOND_DAMPING, FLAG_BOND_ARRAYS, FLAG_BONDED_IN_LIST, FLAG_EVERY_WALL,
-                              FLAG_FRICTION, N_ENERGY, N_FLAGS, Bonds, Pairs, Particles, Walls, Work)
+from ..kernels.layout import (ENERGY_BOND_DAMPING, FLAG_APPLIED_LOADS, FLAG_BOND_ARRAYS, FLAG_BONDED_IN_LIST,
+                              FLAG_EVERY_WALL, FLAG_FRICTION, N_ENERGY, N_FLAGS, Bonds, Pairs, Particles, Walls,
+                              Work)
 from ..kernels.step import advance, make_blocks, near_walls, place_walls
 from .threads import threads_for
 
@@ -184,7 +185,7 @@ class System:
         bond_rev_start, bond_rev = reverse_index(n, bond_start, self.bond_j)
         blocks = make_blocks(n)
         nb = blocks.shape[0] - 1
-        loaded = bool(np.any(self.f_ext) or np.any(self.t_ext))  # without applied loads the kernels skip them
+        loaded = self.kernel_flags[FLAG_APPLIED_LOADS] != 0  # without applied loads the kernels skip them
         self._particles = Particles(self.pos, self.vel, self.omega, self.force, self.torque, self.radius,
                                     self.mass, self.inv_mass, self.inv_inertia, self.mat, self.driven,
                                     self.drive_vel, self.f_ext if loaded else self.f_ext[:0],

@@ -9,7 +9,7 @@ from collections import namedtuple
 Particles = namedtuple("Particles", [
     "pos", "vel", "omega", "force", "torque", "radius", "mass", "inv_mass", "inv_inertia", "mat", "driven",
     "drive_vel", "f_ext", "t_ext", "x_ref", "energy"])
-# f_ext, t_ext: applied loads per particle; both empty when there are none (the kernels skip them).
+# f_ext, t_ext: applied loads per particle; both empty without FLAG_APPLIED_LOADS (the kernels skip them).
 # energy[N, N_ENERGY]: cumulative per-particle ledger terms (engine/ledger.py): work taken by contacts
 # (damping, tangential force, rolling), by particle damping, work done by drives and by loads, and
 # work taken by the bond damping loads on the particle.
@@ -70,4 +70,5 @@ FLAG_GRAVITY = 4            # gravity is non-zero
 FLAG_EVERY_WALL = 5         # test every wall for every particle (else: the walls near it at the last rebuild)
 FLAG_BOND_ARRAYS = 6        # read each bond's radius, stiffnesses, reach, strengths (else: Bonds.law)
 FLAG_ROLLING = 7            # some rolling friction coefficient is non-zero: rolling torques
-N_FLAGS = 8
+FLAG_APPLIED_LOADS = 8      # some particle has an applied force or torque: add them and their work
+N_FLAGS = 9

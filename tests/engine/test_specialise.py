@@ -15,8 +15,8 @@ from dembond.deck import load_deck
 from dembond.engine.setup import build_system
 from dembond.engine.specialise import skipped_work
 from dembond.engine.system import System
-from dembond.kernels.layout import (FLAG_BOND_ARRAYS, FLAG_BONDED_IN_LIST, FLAG_BREAKAGE, FLAG_EVERY_WALL,
-                                   FLAG_FRICTION, FLAG_GRAVITY, FLAG_ROLLING, FLAG_SPIN)
+from dembond.kernels.layout import (FLAG_APPLIED_LOADS, FLAG_BOND_ARRAYS, FLAG_BONDED_IN_LIST, FLAG_BREAKAGE,
+                                   FLAG_EVERY_WALL, FLAG_FRICTION, FLAG_GRAVITY, FLAG_ROLLING, FLAG_SPIN)
 
 BLOCK = """\
 name: block
@@ -140,10 +140,14 @@ def test_setup_chooses_the_flags_from_the_deck(tmp_path):
     rolling = _system(tmp_path, BED.replace("friction: 0.0}", "friction: 0.0, rolling_friction: 0.1}")).kernel_flags
     assert rolling[FLAG_SPIN] == 1, "rolling resistance makes torques"
     assert rolling[FLAG_ROLLING] == 1 and bed[FLAG_ROLLING] == 0 and block[FLAG_ROLLING] == 0
+    assert bed[FLAG_APPLIED_LOADS] == 0 and block[FLAG_APPLIED_LOADS] == 0
+    pushed = BED.replace("gravity:", "groups:\n  - {name: pushed, ids: [0], load: {torque: [0, 0, 1.0e-9]}}\ngravity:")
+    assert _system(tmp_path, pushed).kernel_flags[FLAG_APPLIED_LOADS] == 1, "an applied torque is a load"
     path = tmp_path / "bed.yaml"
     path.write_text(BED)
     one_off, _ = build_system(load_deck(path), general_kernels=["spin-integration"])  # as bench --general
-    assert skipped_work(one_off.kernel_flags) == ["tangential-history", "far-wall-tests", "rolling-torques"]
+    assert skipped_work(one_off.kernel_flags) == ["tangential-history", "far-wall-tests", "rolling-torques",
+                                                  "applied-loads"]
 
 
 def test_bonded_contacts_with_their_bonds_match_the_contact_list(tmp_path):
@@ -173,9 +177,10 @@ def test_bonded_contacts_with_their_bonds_match_the_contact_list(tmp_path):
     (UNBREAKABLE_PULLED, FLAG_BOND_ARRAYS, 300),
     (BLOCK.format(strength="1.0e7", damping=0.7), FLAG_ROLLING, 300),
     (FRICTIONAL_BED, FLAG_ROLLING, 3000),
+    (BLOCK.format(strength="1.0e7", damping=0.7), FLAG_APPLIED_LOADS, 300),
 ], ids=["no-breakage-tests", "no-gravity", "no-tangential-history", "no-spin-integration", "walls-where-near",
         "bond-law-radius-ratio", "bond-law-fixed-radius", "bond-law-reach", "no-rolling-torques-bonded",
-        "no-rolling-torques-listed"])
+        "no-rolling-torques-listed", "no-applied-loads"])
 def test_skipped_work_changes_no_bit(tmp_path, text, flag, steps):
     specialised, general = _pair(tmp_path, text, flag, steps)
     for name in ("pos", "vel", "omega", "force", "bond_state", "bond_fn", "bond_fs", "hist", "wall_hist",

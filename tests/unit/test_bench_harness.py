@@ -60,7 +60,8 @@ def test_one_measurement_writes_the_table(tmp_path):
     assert run["particles"] == 10000 and run["steps"] == 10000 and run["threads"] == 1
     assert run["particle_steps_per_s"] == pytest.approx(1e4 * 1e4 / run["stepping_s"], rel=1e-12)
     assert min(run["compile_s"], run["setup_s"], run["stepping_s"]) > 0
-    assert run["kernels"] == "no rolling-torques, no walls"  # friction 0.5 as in S1: history and spins are kept
+    # friction 0.5 as in S1: history and spins are kept
+    assert run["kernels"] == "no rolling-torques, no applied-loads, no walls"
     assert run["threading_layer"] == "omp", "the worker must start numba's threads after dembond.kernels set OMP first"
     assert data["machine"]["cores"] >= 1 and data["machine"]["cpu"]
     rows = list(csv.DictReader((tmp_path / "bench.csv").open()))
