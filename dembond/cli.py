@@ -43,7 +43,30 @@ def validate(deck_path):
     from .deck import resolved_yaml
 
     deck = _load(deck_path)
+    _warn_units(deck)
     click.echo(resolved_yaml(deck), nl=False)
+
+
+def _warn_units(deck):
+    for issue in deck.unit_warnings:
+        click.echo(f"warning: {issue.format()}", err=True)
+
+
+@main.command()
+@click.argument("path", required=False, default="")
+def keys(path):
+    """Print the deck reference: every key under PATH (a section or one key, e.g. `bonds` or
+    `bonds.normal_stiffness`) with its meaning, unit, allowed range and default. Every value is SI."""
+    from .deck.reference import find_keys, format_entry
+
+    entries = find_keys(path)
+    if not entries:
+        from .deck.models import did_you_mean
+        from .deck.reference import key_entries
+
+        _fail(f"error: no deck key {path!r}" + did_you_mean(path, [e.dotted.replace("[]", "")
+                                                                  for e in key_entries()]), EXIT_INVALID)
+    click.echo("\n".join(format_entry(entry) for entry in entries))
 
 
 @main.command()

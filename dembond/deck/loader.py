@@ -13,6 +13,7 @@ from pydantic import ValidationError
 
 from .errors import DeckError, Issue, KeyPath, MarkTable
 from .models import Deck, cross_check, did_you_mean, unsupported_features
+from .plausible import unit_warnings
 
 
 class _DeckYamlLoader(yaml.SafeLoader):
@@ -190,6 +191,7 @@ def load_deck(path) -> Deck:
         raise DeckError(_by_position(issues))
 
     deck._marks, deck._source_path = table, path
+    deck._unit_warnings = unit_warnings(deck, table)
     for index, group in enumerate(deck.groups):
         group._marks, group._path = table, ("groups", index)
     return deck

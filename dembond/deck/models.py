@@ -62,7 +62,21 @@ def _check(accept, requirement: str):
             raise ValueError(f"must be {requirement}, got {value!r}")
         return value
 
+    validate.requirement = requirement  # the allowed range, for the key reference (deck/reference.py)
     return AfterValidator(validate)
+
+
+def key(meaning: str, unit: str = "", plausible: Optional[tuple[float, float]] = None, typical: float = None):
+    """A deck key's documentation, read by `dembond keys`, docs/deck.md and the unit guard.
+
+    unit: the SI unit ("-" for a number without one, a name or a flag; "" for a section).
+    plausible: (lo, hi) of |value| outside which the value is most likely in the wrong unit
+    (deck/plausible.py warns); typical: a usual magnitude, to suggest the intended unit."""
+    extra = {"unit": unit}
+    if plausible is not None:
+        extra["plausible"] = plausible
+        extra["typical"] = typical if typical is not None else math.sqrt(plausible[0] * plausible[1])
+    return Field(description=meaning, json_schema_extra=extra)
 
 
 def _unit_vector(value, info: ValidationInfo):
@@ -73,6 +87,9 @@ def _unit_vector(value, info: ValidationInfo):
             hint = "; did you mean [" + ", ".join(f"{c / norm:.12g}" for c in value) + "]?"
         raise ValueError(f"{info.field_name} must be a unit vector (|n| = {round(norm, 12)!r}){hint}")
     return value
+
+
+_unit_vector.requirement = "a unit vector"
 
 
 Number = Annotated[float, Strict(), AllowInfNan(False)]
@@ -115,25 +132,30 @@ def _exactly_one(model: BaseModel, names: list[str]) -> list[str]:
 # ---- materials and interactions ----------------------------------------------------------------
 
 class Material(DeckModel):
-    density: Positive
-    youngs_modulus: Positive
-    poisson_ratio: Annotated[Number, _check(lambda x: -1 < x < 0.5, "in (-1, 0.5)")]
+    density: Annotated[Positive, key("mass density rho of the solid", "kg/m^3", (50.0, 2.5e4), 3000.0)]
+    youngs_modulus: Annotated[Positive, key("Young's modulus E (Hertz-Mindlin contacts; MODEL.md section 3)", "Pa",
+                                            (1e5, 2e12), 7e10)]
+    poisson_ratio: Annotated[Number, _check(lambda x: -1 < x < 0.5, "in (-1, 0.5)"),
+                             key("Poisson's ratio nu", "-")]
 
 
 class Interaction(DeckModel):
     """Hertz-Mindlin parameters of one unordered material pair; restitution 0 is allowed."""
 
-    materials: MaterialPair
-    restitution: Annotated[Number, _check(lambda x: 0 <= x <= 1, "in [0, 1]")]
-    friction: NonNegative
-    rolling_friction: NonNegative = 0.0
+    materials: Annotated[MaterialPair, key("the unordered pair of material names this entry is for", "-")]
+    restitution: Annotated[Number, _check(lambda x: 0 <= x <= 1, "in [0, 1]"),
+                           key("coefficient of restitution e of a normal impact (sets the normal and tangential "
+                               "damping, MODEL.md section 3)", "-")]
+    friction: Annotated[NonNegative, key("static (Coulomb) friction coefficient mu_s", "-")]
+    rolling_friction: Annotated[NonNegative, key("rolling friction coefficient mu_r (type A constant torque)",
+                                                 "-")] = 0.0
 
 
 # ---- regions and particle sources --------------------------------------------------------------
 
 class Box(DeckModel):
-    min: Vector
-    max: Vector
+    min: Annotated[Vector, key("lowest corner [x, y, z]", "m")]
+    max: Annotated[Vector, key("highest corner [x, y, z]", "m")]
 
     @model_validator(mode="after")
     def _min_below_max(self):
@@ -146,23 +168,23 @@ class Box(DeckModel):
 class RegionCylinder(DeckModel):
     """From `base` along the unit `axis` for `height`."""
 
-    base: Vector
-    axis: UnitVector
-    radius: Positive
-    height: Positive
+    base: Annotated[Vector, key("centre of the bottom face", "m")]
+    axis: Annotated[UnitVector, key("unit vector from the base along the cylinder", "-")]
+    radius: Annotated[Positive, key("cylinder radius", "m")]
+    height: Annotated[Positive, key("length along the axis", "m")]
 
 
 class RegionSphere(DeckModel):
     """The ball of `radius` around `center`."""
 
-    center: Vector
-    radius: Positive
+    center: Annotated[Vector, key("centre of the ball", "m")]
+    radius: Annotated[Positive, key("radius of the ball", "m")]
 
 
 class Region(DeckModel):
-    box: Optional[Box] = None
-    cylinder: Optional[RegionCylinder] = None
-    sphere: Optional[RegionSphere] = None
+    box: Annotated[Optional[Box], key("an axis-aligned box")] = None
+    cylinder: Annotated[Optional[RegionCylinder], key("a solid cylinder")] = None
+    sphere: Annotated[Optional[RegionSphere], key("a ball")] = None
 
     @model_validator(mode="after")
     def _one_shape(self):
@@ -171,13 +193,13 @@ class Region(DeckModel):
 
 
 class ConstantRadius(DeckModel):
-    distribution: Literal["constant"]
-    value: Positive
+    distribution: Annotated[Literal["constant"], key("every sphere has the same radius", "-")]
+    value: Annotated[Positive, key("the radius", "m", (1e-8, 1.0), 1e-3)]
 
 
 class _BoundedRadius(DeckModel):
-    min: Positive
-    max: Positive
+    min: Annotated[Positive, key("smallest radius drawn (the distribution is truncated here)", "m", (1e-8, 1.0), 1e-3)]
+    max: Annotated[Positive, key("largest radius drawn (the distribution is truncated here)", "m", (1e-8, 1.0), 1e-3)]
 
     @model_validator(mode="after")
     def _min_not_above_max(self):
@@ -187,19 +209,20 @@ class _BoundedRadius(DeckModel):
 
 
 class UniformRadius(_BoundedRadius):
-    distribution: Literal["uniform"]
+    distribution: Annotated[Literal["uniform"], key("radii uniform in [min, max]", "-")]
 
 
 class NormalRadius(_BoundedRadius):
-    distribution: Literal["normal"]
-    mean: Positive
-    std: NonNegative
+    distribution: Annotated[Literal["normal"], key("radii normally distributed, truncated to [min, max]", "-")]
+    mean: Annotated[Positive, key("mean radius", "m", (1e-8, 1.0), 1e-3)]
+    std: Annotated[NonNegative, key("standard deviation of the radius", "m")]
 
 
 class LognormalRadius(_BoundedRadius):
-    distribution: Literal["lognormal"]
-    median: Positive
-    sigma: NonNegative
+    distribution: Annotated[Literal["lognormal"], key("radii log-normally distributed, truncated to [min, max]",
+                                                      "-")]
+    median: Annotated[Positive, key("median radius", "m", (1e-8, 1.0), 1e-3)]
+    sigma: Annotated[NonNegative, key("standard deviation of ln(radius)", "-")]
 
 
 RadiusDistribution = Annotated[
@@ -211,12 +234,12 @@ RadiusDistribution = Annotated[
 class ListItem(DeckModel):
     """One particle; force and torque are constant external loads."""
 
-    position: Vector
-    radius: Positive
-    velocity: Vector = ZERO
-    angular_velocity: Vector = ZERO
-    force: Vector = ZERO
-    torque: Vector = ZERO
+    position: Annotated[Vector, key("centre [x, y, z]", "m")]
+    radius: Annotated[Positive, key("sphere radius", "m", (1e-8, 1.0), 1e-3)]
+    velocity: Annotated[Vector, key("initial velocity", "m/s")] = ZERO
+    angular_velocity: Annotated[Vector, key("initial angular velocity", "rad/s")] = ZERO
+    force: Annotated[Vector, key("constant external force", "N")] = ZERO
+    torque: Annotated[Vector, key("constant external torque", "N m")] = ZERO
 
 
 # A module-level alias: inside ParticleSource the name `list` is the field.
@@ -226,10 +249,12 @@ ParticleList = Annotated[list[ListItem], Field(min_length=1)]
 class Lattice(DeckModel):
     """`spacing` is the nearest-neighbour centre distance; default 2 * radius (touching spheres)."""
 
-    kind: Literal["sc", "fcc", "hcp"]
-    region: Region
-    radius: Positive
-    spacing: Optional[Positive] = None
+    kind: Annotated[Literal["sc", "fcc", "hcp"], key("lattice type: simple cubic, face-centred cubic or "
+                                                     "hexagonal close-packed", "-")]
+    region: Annotated[Region, key("the region filled; every sphere lies inside it")]
+    radius: Annotated[Positive, key("sphere radius", "m", (1e-8, 1.0), 1e-3)]
+    spacing: Annotated[Optional[Positive], key("nearest-neighbour centre distance (default 2 * radius: touching "
+                                                "spheres)", "m")] = None
 
     @model_validator(mode="after")
     def _default_spacing(self):
@@ -239,22 +264,26 @@ class Lattice(DeckModel):
 
 
 class Pack(DeckModel):
-    region: Region
-    radius: RadiusDistribution
-    solid_fraction: Annotated[Number, _check(lambda x: 0 < x < 1, "in (0, 1)")]
+    region: Annotated[Region, key("the region packed")]
+    radius: Annotated[RadiusDistribution, key("the radius distribution (distribution: constant | uniform | normal | "
+                                              "lognormal)")]
+    solid_fraction: Annotated[Number, _check(lambda x: 0 < x < 1, "in (0, 1)"),
+                              key("target solid fraction; the packing must reach it or fails with the value reached",
+                                  "-")]
 
 
 class ParticleSource(DeckModel):
     """Exactly one of list | lattice | pack | file; `file` is resolved against the deck's folder."""
 
-    material: Name
-    list: Optional[ParticleList] = None
-    lattice: Optional[Lattice] = None
-    pack: Optional[Pack] = None
-    file: Optional[Path] = None
+    material: Annotated[Name, key("material of the source's particles (a name under materials)", "-")]
+    list: Annotated[Optional[ParticleList], key("spheres given one by one")] = None
+    lattice: Annotated[Optional[Lattice], key("spheres on a regular lattice filling a region")] = None
+    pack: Annotated[Optional[Pack], key("a random packing of a region to a target solid fraction")] = None
+    file: Annotated[Optional[Path], key("a specimen file, relative to the deck's folder: .h5 from `dembond pack`, "
+                                        "or .csv with columns x,y,z,radius[,vx,vy,vz,wx,wy,wz]", "-")] = None
     # Added to DECK.md's keys: an initial velocity given to every particle of the source (on top of
     # a list item's or file's own), e.g. an agglomerate thrown at a wall.
-    velocity: Vector = ZERO
+    velocity: Annotated[Vector, key("initial velocity added to every particle of the source", "m/s")] = ZERO
 
     @field_validator("file")
     @classmethod
@@ -277,28 +306,32 @@ class ParticleSource(DeckModel):
 # ---- bonds -------------------------------------------------------------------------------------
 
 class BondDamping(DeckModel):
-    normal: DampingCoefficient = 0.7
-    tangential: DampingCoefficient = 0.1
+    normal: Annotated[DampingCoefficient, key("local non-viscous damping alpha_n of a bonded pair's relative motion "
+                                              "along the bond and its twist (MODEL.md section 4)", "-")] = 0.7
+    tangential: Annotated[DampingCoefficient, key("local non-viscous damping alpha_t of the shear and bending "
+                                                  "motion", "-")] = 0.1
 
 
 class UniformScatter(DeckModel):
     """Values drawn uniformly in nominal * (1 +/- range)."""
 
-    distribution: Literal["uniform"]
-    range: DampingCoefficient
+    distribution: Annotated[Literal["uniform"], key("factors uniform in [1 - range, 1 + range]", "-")]
+    range: Annotated[DampingCoefficient, key("half width of the factor's range", "-")]
 
 
 class WeibullScatter(DeckModel):
-    distribution: Literal["weibull"]
-    modulus: Positive
+    distribution: Annotated[Literal["weibull"], key("factors Weibull distributed with mean 1", "-")]
+    modulus: Annotated[Positive, key("Weibull modulus m (larger: less scatter)", "-")]
 
 
 ScatterDistribution = Annotated[Union[UniformScatter, WeibullScatter], Field(discriminator="distribution")]
 
 
 class Scatter(DeckModel):
-    strength: Optional[ScatterDistribution] = None
-    stiffness: Optional[ScatterDistribution] = None
+    strength: Annotated[Optional[ScatterDistribution], key("per-bond factor on both strengths "
+                                                           "(distribution: uniform | weibull)")] = None
+    stiffness: Annotated[Optional[ScatterDistribution], key("per-bond factor on both stiffnesses "
+                                                            "(distribution: uniform | weibull)")] = None
 
 
 class Bonds(DeckModel):
@@ -307,17 +340,27 @@ class Bonds(DeckModel):
     `materials` defaults to every unordered pair of the deck's materials (filled in by Deck).
     """
 
-    formation_time: NonNegative = 0.0
-    contact_radius_factor: Positive = 1.1
-    radius_ratio: Optional[Positive] = None
-    radius: Optional[Positive] = None
-    normal_stiffness: Positive
-    shear_stiffness: Positive
-    normal_strength: Strength
-    shear_strength: Strength
-    damping: BondDamping = Field(default_factory=BondDamping)
-    materials: Optional[list[MaterialPair]] = None
-    scatter: Optional[Scatter] = None
+    formation_time: Annotated[NonNegative, key("t_bond: the time at which bonds form, once", "s")] = 0.0
+    contact_radius_factor: Annotated[Positive, key("f_c: pairs with d < f_c (R_i + R_j) bond; a bond whose pair "
+                                                   "separates beyond it is lost", "-")] = 1.1
+    radius_ratio: Annotated[Optional[Positive], key("bond radius R_B = radius_ratio * min(R_i, R_j) (default 1 "
+                                                    "unless `radius` is given)", "-")] = None
+    radius: Annotated[Optional[Positive], key("an absolute bond radius R_B instead of radius_ratio", "m",
+                                              (1e-8, 1.0), 1e-3)] = None
+    normal_stiffness: Annotated[Positive, key("S_n: normal stiffness per unit area of the bond", "N/m^3",
+                                              (1e6, 1e21), 1e15)]
+    shear_stiffness: Annotated[Positive, key("S_t: shear stiffness per unit area of the bond", "N/m^3",
+                                             (1e6, 1e21), 1e15)]
+    normal_strength: Annotated[Strength, key("sigma_max: tensile strength of the bond (.inf: never breaks in "
+                                             "tension)", "Pa", (1e2, 1e11), 1e8)]
+    shear_strength: Annotated[Strength, key("tau_max: shear strength of the bond (.inf: never breaks in shear)",
+                                            "Pa", (1e2, 1e11), 1e8)]
+    damping: Annotated[BondDamping, key("local non-viscous damping of bonded pairs")] = Field(
+        default_factory=BondDamping)
+    materials: Annotated[Optional[list[MaterialPair]], key("material pairs that may bond (default: every pair)",
+                                                           "-")] = None
+    scatter: Annotated[Optional[Scatter], key("per-bond scatter of strengths and stiffnesses, drawn at "
+                                              "formation with the deck's seed")] = None
 
     @model_validator(mode="after")
     def _one_radius_rule(self):
@@ -333,52 +376,52 @@ class Bonds(DeckModel):
 class Plane(DeckModel):
     """Infinite plane; particles live on the side the unit normal points to."""
 
-    point: Vector
-    normal: UnitVector
+    point: Annotated[Vector, key("a point of the plane", "m")]
+    normal: Annotated[UnitVector, key("unit normal, pointing to the side the particles are on", "-")]
 
 
 class SphereShape(DeckModel):
-    center: Vector
-    radius: Positive
+    center: Annotated[Vector, key("centre of the sphere at t = 0", "m")]
+    radius: Annotated[Positive, key("radius of the sphere", "m")]
 
 
 class CylinderShape(DeckModel):
     """Finite cylinder centred at `center`, `length` along the unit `axis`."""
 
-    center: Vector
-    axis: UnitVector
-    radius: Positive
-    length: Positive
+    center: Annotated[Vector, key("centre of the cylinder at t = 0", "m")]
+    axis: Annotated[UnitVector, key("unit vector along the cylinder's axis", "-")]
+    radius: Annotated[Positive, key("radius of the cylinder", "m")]
+    length: Annotated[Positive, key("length along the axis", "m")]
 
 
 class VelocityMotion(DeckModel):
     """Constant velocity from time `start` (default 0); fixed before it."""
 
-    velocity: Vector
-    start: NonNegative = 0.0
+    velocity: Annotated[Vector, key("constant velocity", "m/s")]
+    start: Annotated[NonNegative, key("time the motion starts (fixed before)", "s")] = 0.0
 
 
 class Oscillation(DeckModel):
-    amplitude: Vector
-    frequency: Positive
+    amplitude: Annotated[Vector, key("amplitude vector a: position p0 + a sin(2 pi f t)", "m")]
+    frequency: Annotated[Positive, key("frequency f", "Hz")]
 
 
 class OscillateMotion(DeckModel):
-    oscillate: Oscillation
+    oscillate: Annotated[Oscillation, key("sinusoidal oscillation about the initial position")]
 
 
 class Servo(DeckModel):
-    axis: UnitVector
-    force: Number
-    max_speed: Positive
+    axis: Annotated[UnitVector, key("unit direction the wall moves in to raise the load", "-")]
+    force: Annotated[Number, key("target load: the particles' force on the wall against the axis", "N")]
+    max_speed: Annotated[Positive, key("largest speed of the wall", "m/s")]
 
 
 class ServoMotion(DeckModel):
     """Servo control along `servo.axis`; with `oscillate` the wall also oscillates (fretting: a
     servo-held normal load and a tangential stroke). The combination is an added key."""
 
-    servo: Servo
-    oscillate: Optional[Oscillation] = None
+    servo: Annotated[Servo, key("servo control that holds a target force")]
+    oscillate: Annotated[Optional[Oscillation], key("an oscillation added to the servo motion (fretting)")] = None
 
 
 def _motion_kind(value: Any) -> Optional[str]:
@@ -400,7 +443,7 @@ def _motion_union(*members):
 
 
 class GroupVelocity(DeckModel):
-    velocity: Vector
+    velocity: Annotated[Vector, key("constant velocity of every particle of the group", "m/s")]
 
 
 # 'fixed' is the plain string; anything else is one of the models.
@@ -412,12 +455,12 @@ WALL_SHAPES = ["plane", "sphere", "cylinder"]
 
 
 class Wall(DeckModel):
-    name: Name
-    material: Name
-    plane: Optional[Plane] = None
-    sphere: Optional[SphereShape] = None
-    cylinder: Optional[CylinderShape] = None
-    motion: WallMotion = "fixed"
+    name: Annotated[Name, key("the wall's name (columns <name>_x ... <name>_fz of timeseries.csv)", "-")]
+    material: Annotated[Name, key("material of the wall (a name under materials)", "-")]
+    plane: Annotated[Optional[Plane], key("an infinite plane")] = None
+    sphere: Annotated[Optional[SphereShape], key("a rigid sphere (indenter, impactor)")] = None
+    cylinder: Annotated[Optional[CylinderShape], key("a finite solid cylinder (supports, loading noses)")] = None
+    motion: Annotated[WallMotion, key("fixed | {velocity, start} | {oscillate} | {servo[, oscillate]}", "-")] = "fixed"
 
     @model_validator(mode="after")
     def _one_shape(self):
@@ -438,18 +481,20 @@ class Wall(DeckModel):
 class Load(DeckModel):
     """Constant force and torque shared equally by the group's particles."""
 
-    force: Vector = ZERO
-    torque: Vector = ZERO
+    force: Annotated[Vector, key("total constant force on the group", "N")] = ZERO
+    torque: Annotated[Vector, key("total constant torque on the group", "N m")] = ZERO
 
 
 class Group(DeckModel):
     """Particles picked after generation by `region` (centre inside) or `ids`; `motion` or `load`."""
 
-    name: Name
-    region: Optional[Region] = None
-    ids: Optional[Annotated[list[NonNegativeInt], Field(min_length=1)]] = None
-    motion: Optional[GroupMotion] = None
-    load: Optional[Load] = None
+    name: Annotated[Name, key("the group's name (columns <name>_fx ... or <name>_ux ... of timeseries.csv)", "-")]
+    region: Annotated[Optional[Region], key("select the particles whose centre lies inside")] = None
+    ids: Annotated[Optional[Annotated[list[NonNegativeInt], Field(min_length=1)]],
+                   key("select particles by id (the deck's order, from 0)", "-")] = None
+    motion: Annotated[Optional[GroupMotion], key("fixed | {velocity}: moved rigidly, no rotation, forces ignored",
+                                                 "-")] = None
+    load: Annotated[Optional[Load], key("a constant load shared equally by the group's particles")] = None
     # Set by the loader so particle selection can report errors at this group's lines.
     _marks: MarkTable = PrivateAttr(default_factory=MarkTable)
     _path: KeyPath = PrivateAttr(default=())
@@ -467,8 +512,9 @@ class Group(DeckModel):
 # ---- run control -------------------------------------------------------------------------------
 
 class ParticleDamping(DeckModel):
-    translational: DampingCoefficient = 0.0
-    rotational: DampingCoefficient = 0.0
+    translational: Annotated[DampingCoefficient, key("Cundall local damping a_T of each force component "
+                                                     "(MODEL.md section 8)", "-")] = 0.0
+    rotational: Annotated[DampingCoefficient, key("Cundall local damping a_R of each torque component", "-")] = 0.0
 
 
 def _auto_or_seconds(value: Any):
@@ -479,31 +525,38 @@ def _auto_or_seconds(value: Any):
 
 
 class Time(DeckModel):
-    end: Positive
-    dt: Annotated[Union[Literal["auto"], float], PlainValidator(_auto_or_seconds)] = "auto"
-    rayleigh_fraction: Fraction = 0.2
-    bond_fraction: Fraction = 0.2
-    allow_unstable: Annotated[bool, Strict()] = False
+    end: Annotated[Positive, key("simulated time at which the run ends", "s", (1e-9, 1e4), 1e-3)]
+    dt: Annotated[Union[Literal["auto"], float], PlainValidator(_auto_or_seconds),
+                  key("time step: auto (MODEL.md section 6) or seconds", "s", (1e-13, 1e-2), 1e-7)] = "auto"
+    rayleigh_fraction: Annotated[Fraction, key("auto dt: this fraction of the Rayleigh time", "-")] = 0.2
+    bond_fraction: Annotated[Fraction, key("auto dt: this fraction of the bonds' stability limit 2/omega_max",
+                                           "-")] = 0.2
+    allow_unstable: Annotated[bool, Strict(), key("accept a given dt above the stable limit", "-")] = False
 
 
 class ForceDrop(DeckModel):
-    wall: Name
-    fraction: Fraction
+    wall: Annotated[Name, key("the wall whose force is watched", "-")]
+    fraction: Annotated[Fraction, key("stop when the force magnitude falls to this fraction of its peak", "-")]
 
 
 class Stop(DeckModel):
-    broken_fraction: Optional[Fraction] = None
-    force_drop: Optional[ForceDrop] = None
+    broken_fraction: Annotated[Optional[Fraction], key("stop when this fraction of the formed bonds has broken",
+                                                       "-")] = None
+    force_drop: Annotated[Optional[ForceDrop], key("stop when a wall's force has fallen from its peak")] = None
 
 
 class Output(DeckModel):
     """Defaults (filled in by Deck): dir runs/<name>, sample_every = time.end / 1000,
     frames_every = time.end / 20, checkpoint_every = time.end / 10. frames_every 0 writes no frames."""
 
-    dir: Optional[Path] = None
-    sample_every: Optional[Positive] = None
-    frames_every: Optional[NonNegative] = None
-    checkpoint_every: Optional[Positive] = None
+    dir: Annotated[Optional[Path], key("run directory, relative to the working directory (default runs/<name>)",
+                                       "-")] = None
+    sample_every: Annotated[Optional[Positive], key("interval of timeseries.csv rows (default time.end / 1000)",
+                                                    "s")] = None
+    frames_every: Annotated[Optional[NonNegative], key("interval of particle frames in results.h5 (default "
+                                                       "time.end / 20; 0: none)", "s")] = None
+    checkpoint_every: Annotated[Optional[Positive], key("interval of checkpoint.h5 refreshes (default time.end / "
+                                                        "10)", "s")] = None
 
 
 # ---- the deck ----------------------------------------------------------------------------------
@@ -511,23 +564,31 @@ class Output(DeckModel):
 class Deck(DeckModel):
     """A validated deck with every default resolved. `name` defaults to the file's stem."""
 
-    format: Annotated[int, Strict(), _check(lambda x: x == 1, "1 (the only format this version reads)")] = 1
-    name: Optional[Name] = None
-    seed: NonNegativeInt = 0
-    materials: Annotated[dict[Name, Material], Field(min_length=1)]
-    interactions: list[Interaction] = []
-    particles: Annotated[list[ParticleSource], Field(min_length=1)]
-    bonds: Optional[Bonds] = None
-    walls: list[Wall] = []
-    groups: list[Group] = []
-    gravity: Vector = ZERO
-    particle_damping: ParticleDamping = Field(default_factory=ParticleDamping)
-    time: Time
-    stop: Optional[Stop] = None
-    output: Output = Field(default_factory=Output)
-    protocol: Optional["Protocol"] = None  # added key: the laboratory test this run models (deck/protocol.py)
+    format: Annotated[int, Strict(), _check(lambda x: x == 1, "1 (the only format this version reads)"),
+                      key("deck format version", "-")] = 1
+    name: Annotated[Optional[Name], key("run name (default: the deck file's stem)", "-")] = None
+    seed: Annotated[NonNegativeInt, key("seeds every random choice (packing, scatter)", "-")] = 0
+    materials: Annotated[dict[Name, Material], Field(min_length=1), key("material name -> properties")]
+    interactions: Annotated[list[Interaction], key("Hertz-Mindlin parameters per unordered material pair; a pair "
+                                                   "that is needed but missing is an error")] = []
+    particles: Annotated[list[ParticleSource], Field(min_length=1),
+                         key("particle sources, each with a material and one of list | lattice | pack | file")]
+    bonds: Annotated[Optional[Bonds], key("the bonded-particle model (MODEL.md section 4); no bonds when "
+                                          "absent")] = None
+    walls: Annotated[list[Wall], key("rigid walls, each with a name, a material, one shape and a motion")] = []
+    groups: Annotated[list[Group], key("particles selected after generation, moved or loaded")] = []
+    gravity: Annotated[Vector, key("gravitational acceleration", "m/s^2")] = ZERO
+    particle_damping: Annotated[ParticleDamping, key("Cundall local damping of every particle (quasi-static "
+                                                     "loading)")] = Field(default_factory=ParticleDamping)
+    time: Annotated[Time, key("end time and time step")]
+    stop: Annotated[Optional[Stop], key("end the run early when any condition holds")] = None
+    output: Annotated[Output, key("where and how often the run writes")] = Field(default_factory=Output)
+    # added key: the laboratory test this run models (deck/protocol.py)
+    protocol: Annotated[Optional["Protocol"], key("the laboratory test this run models, for `summarize`'s "
+                                                  "engineering results")] = None
     _marks: MarkTable = PrivateAttr(default_factory=MarkTable)
     _source_path: Optional[Path] = PrivateAttr(default=None)
+    _unit_warnings: list = PrivateAttr(default_factory=list)  # deck/plausible.py, set by the loader
 
     @model_validator(mode="after")
     def _resolve_defaults(self, info: ValidationInfo):
@@ -552,6 +613,11 @@ class Deck(DeckModel):
     @property
     def source_path(self) -> Optional[Path]:
         return self._source_path
+
+    @property
+    def unit_warnings(self) -> list:
+        """Issues of values outside their quantity's plausible range (likely unit mistakes)."""
+        return self._unit_warnings
 
     @property
     def material_names(self) -> list[str]:

@@ -26,11 +26,11 @@ is an error (it would be silently ignored otherwise).
 from __future__ import annotations
 
 import math
-from typing import Literal, Optional
+from typing import Annotated, Literal, Optional
 
 from pydantic import model_validator
 
-from .models import DeckModel, Name, Number, Positive, UnitVector, did_you_mean
+from .models import DeckModel, Name, Number, Positive, UnitVector, did_you_mean, key
 
 KINDS = ("ucs", "brazilian", "bending", "tension", "impact", "fretting")
 DEFAULT_MODULUS_WINDOW = (0.1, 0.5)
@@ -54,18 +54,23 @@ STRENGTH_NAMES = {
 
 
 class Protocol(DeckModel):
-    kind: Literal[KINDS]
-    load: Optional[Name] = None
-    support: Optional[Name] = None
-    axis: Optional[UnitVector] = None
-    length: Optional[Positive] = None
-    area: Optional[Positive] = None
-    diameter: Optional[Positive] = None
-    thickness: Optional[Positive] = None
-    span: Optional[Positive] = None
-    width: Optional[Positive] = None
-    height: Optional[Positive] = None
-    modulus_window: Optional[tuple[Number, Number]] = None
+    kind: Annotated[Literal[KINDS], key("the test: ucs | brazilian | bending | tension | impact | fretting", "-")]
+    load: Annotated[Optional[Name], key("the wall, or group with motion, that loads the specimen", "-")] = None
+    support: Annotated[Optional[Name], key("the opposite wall or group; stress then uses the mean of both "
+                                           "forces", "-")] = None
+    axis: Annotated[Optional[UnitVector], key("unit direction the load moves in (forces and displacements are "
+                                              "positive along it)", "-")] = None
+    length: Annotated[Optional[Positive], key("ucs, tension: gauge length (strain = displacement / length)",
+                                              "m")] = None
+    area: Annotated[Optional[Positive], key("ucs, tension: loaded cross-section (stress = F / area)", "m^2")] = None
+    diameter: Annotated[Optional[Positive], key("brazilian: disc diameter D (sigma_t = 2 F / (pi D t))", "m")] = None
+    thickness: Annotated[Optional[Positive], key("brazilian: disc thickness t", "m")] = None
+    span: Annotated[Optional[Positive], key("bending: support span L (sigma_f = 3 F L / (2 b h^2))", "m")] = None
+    width: Annotated[Optional[Positive], key("bending: beam width b", "m")] = None
+    height: Annotated[Optional[Positive], key("bending: beam height h", "m")] = None
+    modulus_window: Annotated[Optional[tuple[Number, Number]],
+                              key("ucs, tension: fit E where stress is within these fractions of the peak, on the "
+                                  "loading branch (default [0.1, 0.5])", "-")] = None
 
     @model_validator(mode="after")
     def _window(self):

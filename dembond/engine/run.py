@@ -264,6 +264,10 @@ class RunController:
             self._add_wall_time(started)
             self.write_run_info()
             message = explain_instability(str(err), self.system, self.scene, self.resolved["time"])  # + bond advice
+            suspects = self.scene.dt_info.get("suspect_keys", [])
+            if suspects:
+                message += (f"\nThe deck has values outside their physical range, likely in the wrong unit (every "
+                            f"value is SI): check {', '.join(suspects)} first.")
             self.progress.message(f"error: {message}", always=True)
             self.progress.close()
             raise

@@ -10,6 +10,7 @@ from ..kernels.step import MOTION_FIXED, MOTION_OSCILLATE, MOTION_SERVO, MOTION_
 from .bonding import bond_time_limit, form_bonds
 from .materials import interaction_tables, rayleigh_time
 from .particles import build_particles, select_group
+from ..deck.errors import dotted
 from .stability import impact_warnings
 from .specialise import scene_flags
 from .system import System
@@ -193,7 +194,9 @@ def build_system(deck, general_kernels=False):
         skin=SKIN_FRACTION_OF_RADIUS * float(ps.radius.mean()),
         damp_t=deck.particle_damping.translational, damp_r=deck.particle_damping.rotational, **walls)
     system.kernel_flags = scene_flags(deck, system, general=general_kernels)
-    dt_info["warnings"] = impact_warnings(system, dt_info, list(deck.materials), [w.name for w in deck.walls])
+    dt_info["warnings"] = [issue.format() for issue in deck.unit_warnings] + impact_warnings(
+        system, dt_info, list(deck.materials), [w.name for w in deck.walls])
+    dt_info["suspect_keys"] = [dotted(issue.key_path) for issue in deck.unit_warnings]
     scene = Scene(wall_names=[w.name for w in deck.walls], group_names=group_names, group_kind=group_kind,
                   group_start=group_start, group_members=group_members, group_ref_pos=group_ref, dt_info=dt_info)
     if bond_spec is not None and bond_spec["formation_time"] == 0.0:
