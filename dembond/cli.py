@@ -186,12 +186,14 @@ def summarize(run_dir, plots):
 @click.option("--general", is_flag=True,
               help="Also run the general kernels, and each specialisation switched off alone, to measure what they "
                    "buy.")
+@click.option("--cold", is_flag=True,
+              help="Start every dembond run with an empty kernel cache: the compile time of each kernel family.")
 @click.option("--accuracy", is_flag=True, help="Run time against error instead: time-step sweeps (Pareto table, plot).")
 @click.option("--quick", is_flag=True, help="With --accuracy: a small sweep (seconds).")
 @click.option("--output", "-o", "out_dir", type=click.Path(file_okay=False), default=None,
               help="Where to write bench.csv / bench.json (default: bench-results/<date-time>).")
 @click.option("--list", "list_only", is_flag=True, help="List the scenes and exit.")
-def bench(scenes, threads, rounds, peers, general, accuracy, quick, out_dir, list_only):
+def bench(scenes, threads, rounds, peers, general, cold, accuracy, quick, out_dir, list_only):
     """Benchmark throughput on SCENES (default: all; names or prefixes, see --list)."""
     import time as _time
 
@@ -221,7 +223,8 @@ def bench(scenes, threads, rounds, peers, general, accuracy, quick, out_dir, lis
     except KeyError:
         _fail(f"error: no benchmark scene matches {' '.join(scenes)} (see dembond bench --list)", EXIT_INVALID)
     try:
-        table = run_bench(chosen, thread_counts, rounds, out, peers=peers, general=general, echo=click.echo)
+        table = run_bench(chosen, thread_counts, rounds, out, peers=peers, general=general, cold=cold,
+                          echo=click.echo)
     except BenchError as err:
         _fail(f"error: {err}", EXIT_ERROR)
     click.echo(format_table(table))

@@ -14,6 +14,7 @@ import platform
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -28,7 +29,7 @@ SUMMARY_COLUMNS = [
     "scene", "code", "variant", "threads", "runs", "particles", "bonds", "contacts_per_particle", "steps",
     "compile_s", "setup_s", "stepping_s", "particle_steps_per_s", "min_particle_steps_per_s",
     "max_particle_steps_per_s", "bond_steps_per_s", "ratio_to_peer", "ratio_to_peer_by_round", "speedup_vs_general",
-    "speedup_by_skip",
+    "speedup_by_skip", "compile_by_family",
 ]
 
 
@@ -54,15 +55,19 @@ def machine_info() -> dict:
             "hostname": platform.node()}
 
 
-def run_dembond(scene: BenchScene, threads: int, general: str | None = None) -> dict:
-    """One measurement; general: None (the specialised kernels), "all", or one FLAG_NAMES value."""
+def run_dembond(scene: BenchScene, threads: int, general: str | None = None, cold: bool = False) -> dict:
+    """One measurement; general: None (the specialised kernels), "all", or one FLAG_NAMES value.
+    cold: with an empty kernel cache of its own, so that the compile times are those of a first run."""
     env = dict(os.environ)
     env.pop(GENERAL_ENV, None)
     if general:
         env[GENERAL_ENV] = general
     load = os.getloadavg()[0]
-    proc = subprocess.run([sys.executable, "-m", "dembond.bench.worker", scene.name, str(threads)],
-                          capture_output=True, text=True, env=env)
+    with tempfile.TemporaryDirectory(prefix="dembond-cold-cache-") as cache:
+        if cold:
+            env["NUMBA_CACHE_DIR"] = cache
+        proc = subprocess.run([sys.executable, "-m", "dembond.bench.worker", scene.name, str(threads)],
+                              capture_output=True, text=True, env=env)
     if proc.returncode != 0:
         raise BenchError(f"dembond {scene.name} ({threads} threads) failed:\n{proc.stderr[-2000:]}")
     row = json.loads(proc.stdout.strip().splitlines()[-1])
@@ -92,6 +97,9 @@ def summarize(rows: list[dict]) -> list[dict]:
         for key in ("contacts_per_particle", "compile_s", "setup_s", "stepping_s", "particle_steps_per_s",
                     "bond_steps_per_s", "pack_s"):
             line[key] = _median(members, key)
+        families = {f for r in members for f in r.get("compile_by_family") or {}}
+        line["compile_by_family"] = {f: statistics.median([(r.get("compile_by_family") or {}).get(f, 0.0)
+                                                           for r in members]) for f in families} or None
         rates = [r["particle_steps_per_s"] for r in members if r.get("particle_steps_per_s")]
         line["min_particle_steps_per_s"] = min(rates) if rates else None
         line["max_particle_steps_per_s"] = max(rates) if rates else None
@@ -163,6 +171,13 @@ def format_table(table: list[dict]) -> str:
                      f"{num(rate / 1e6 if rate else None, '.3f'):>11s} "
                      f"{num(t['bond_steps_per_s'] / 1e6 if t.get('bond_steps_per_s') else None, '.2f'):>11s}  "
                      f"{', '.join(ratios)}")
+    compiled = [t for t in table if sum((t.get("compile_by_family") or {}).values()) >= 0.5]
+    if compiled:
+        lines += ["", "compile time by kernel family [s] (medians; an empty cache with --cold):"]
+        for t in compiled:
+            parts = sorted(t["compile_by_family"].items(), key=lambda kv: -kv[1])
+            lines.append(f"  {t['scene']:24s} {t['threads']} thr: {sum(v for _, v in parts):6.1f} = "
+                         + " + ".join(f"{k} {v:.1f}" for k, v in parts if v >= 0.05))
     return "\n".join(lines)
 
 
@@ -178,7 +193,7 @@ def write_outputs(out_dir: Path, machine: dict, rows: list[dict], table: list[di
     writer.writeheader()
     for line in table:
         flat = dict(line, cpu=machine["cpu"], cores=machine["cores"])
-        for key in ("ratio_to_peer", "speedup_by_skip"):
+        for key in ("ratio_to_peer", "speedup_by_skip", "compile_by_family"):
             if isinstance(flat.get(key), dict):
                 flat[key] = ";".join(f"{k}={v:.3f}" for k, v in flat[key].items() if v)
         if isinstance(flat.get("ratio_to_peer_by_round"), dict):
@@ -189,7 +204,7 @@ def write_outputs(out_dir: Path, machine: dict, rows: list[dict], table: list[di
 
 
 def run_bench(scenes: list[BenchScene], threads: list[int], rounds: int, out_dir: Path, peers: bool = False,
-              general: bool = False, echo=print) -> list[dict]:
+              general: bool = False, cold: bool = False, echo=print) -> list[dict]:
     """Run every (scene, threads) case `rounds` times, interleaved; returns the summary table."""
     machine = machine_info()
     found = {}
@@ -204,7 +219,7 @@ def run_bench(scenes: list[BenchScene], threads: list[int], rounds: int, out_dir
     def measure(rnd, scene, th, code, general_kernels=None):
         t0 = time.monotonic()
         if code == "dembond":
-            row = run_dembond(scene, th, general_kernels)
+            row = run_dembond(scene, th, general_kernels, cold=cold)
         else:
             row = peer_codes.run_peer(code, scene, th, out_dir / "peers")
             row.update(threads=th, variant="-", scene=scene.name)

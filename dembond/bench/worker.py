@@ -17,6 +17,7 @@ import numba
 
 import dembond.kernels  # noqa: F401  (sets the threading-layer priority: before any numba thread starts)
 from dembond.deck import load_deck
+from dembond.bench.compiletime import CompileTimes
 from dembond.bench.harness import GENERAL_ENV
 from dembond.bench.scenes import ensure_scene_data, scene_by_name
 
@@ -98,7 +99,10 @@ def _threading_layer() -> str:
 
 def main(argv=None):
     argv = sys.argv[1:] if argv is None else argv
-    print(json.dumps(measure(argv[0], int(argv[1]))))
+    with CompileTimes() as compiled:
+        row = measure(argv[0], int(argv[1]))
+    row["compile_by_family"] = compiled.as_dict()
+    print(json.dumps(row))
 
 
 if __name__ == "__main__":

@@ -256,8 +256,11 @@ class System:
         return self._walls.pos
 
     def _advance(self, nsteps, mid_step):
+        # Without bonds (none yet, or a deck without any) the kernels get None instead of the bond
+        # bundle: numba then compiles them without the bond passes (a third of the compile time).
+        bonds = self._bonds if self.bond_i.shape[0] else None
         return advance(nsteps, mid_step, self.step, self.dt, 0.5 * self.skin, self.gravity, self.damp_t,
-                       self.damp_r, self._particles, self._pairs, self._bonds, self._walls, self._work)
+                       self.damp_r, self._particles, self._pairs, bonds, self._walls, self._work)
 
     def run(self, nsteps):
         """Advance exactly nsteps whole steps, rebuilding the list whenever the skin is used up."""

@@ -228,10 +228,16 @@ def gather_loads(dt, gravity, kick, finish, drift_next, half_skin, damp_t, damp_
     c_sum_f, c_sum_t, c_sum_w, c_rev_start, c_cross_end, c_rev = (C.sum_force, C.sum_torque, C.sum_work, C.rev_start,
                                                                   C.cross_end, C.rev_pair)
     c_cross_f, c_cross_t, c_cross_w, c_touching = C.cross_force, C.cross_torque, C.cross_work, C.touching
-    b_sum_f, b_sum_t, b_sum_w, b_rev_start, b_cross_end, b_rev = (B.sum_force, B.sum_torque, B.sum_work, B.rev_start,
-                                                                  B.cross_end, B.rev_bond)
-    b_cross_f, b_cross_t, b_cross_w = B.cross_force, B.cross_torque, B.cross_work
-    acc, ang_acc = B.acc, B.ang_acc
+    if B is None:  # a scene without bonds: no bond sums (empty arrays of the same kinds)
+        b_sum_f, b_sum_t, b_sum_w, b_rev_start, b_cross_end, b_rev = (c_sum_f[:0], c_sum_t[:0], c_sum_w[:0],
+                                                                      c_rev_start[:0], c_cross_end[:0], c_rev[:0])
+        b_cross_f, b_cross_t, b_cross_w = c_cross_f[:0], c_cross_t[:0], c_cross_w[:0]
+        acc, ang_acc = force[:0], torque[:0]
+    else:
+        b_sum_f, b_sum_t, b_sum_w, b_rev_start, b_cross_end, b_rev = (B.sum_force, B.sum_torque, B.sum_work,
+                                                                      B.rev_start, B.cross_end, B.rev_bond)
+        b_cross_f, b_cross_t, b_cross_w = B.cross_force, B.cross_torque, B.cross_work
+        acc, ang_acc = B.acc, B.ang_acc
     every = C.touching[:0]  # no mask: every bond counts (its crossing entries are written every step)
     listed = c_sum_f.shape[0] != 0
     loaded = f_ext.shape[0] != 0  # applied loads (empty arrays: none)
@@ -376,19 +382,22 @@ def _loads(dt, step, gravity, damp_t, damp_r, half_skin, kick, drift_next, P, C,
     pair_loads(P.pos, P.vel, P.omega, P.radius, P.inv_mass, P.mat, C.row_start, C.nbr, C.chunk_particles,
                C.chunk_pairs, C.hist, C.hist_normal, C.table, dt, C.sum_force, C.sum_torque, C.sum_work,
                C.cross_force, C.cross_torque, C.cross_work, C.touching, K.diag, K.flags[FLAG_ROLLING] != 0)
-    if B.i.shape[0] > 0:  # the start of a run (no kick) sees the bonded pairs' contacts only
-        bond_loads(dt, step, kick, K.flags[FLAG_BONDED_IN_LIST] == 0, K.flags[FLAG_BREAKAGE] != 0,
-                   K.flags[FLAG_ROLLING] != 0, P, B, B.state, C.table, K.diag)
-    bond_damped = B.i.shape[0] > 0 and (B.damping[0] != 0.0 or B.damping[1] != 0.0)
+    bond_damped = False
+    if B is not None:  # B None (no bonds): numba compiles this without the bond passes
+        if B.i.shape[0] > 0:  # the start of a run (no kick) sees the bonded pairs' contacts only
+            bond_loads(dt, step, kick, K.flags[FLAG_BONDED_IN_LIST] == 0, K.flags[FLAG_BREAKAGE] != 0,
+                       K.flags[FLAG_ROLLING] != 0, P, B, B.state, C.table, K.diag)
+            bond_damped = B.damping[0] != 0.0 or B.damping[1] != 0.0
     gather_loads(dt, gravity, kick, not bond_damped, drift_next, half_skin, damp_t, damp_r, P, C, B, W, K)
     _sum_blocks(K.blk_wf, W.force)
     _sum_blocks(K.blk_wm, W.moment)
     if kick:  # a moving wall does work -F_wall . v_wall on the particles
         for w in range(W.force.shape[0]):
             W.work[w] -= dt * (W.force[w, 0] * W.vel[w, 0] + W.force[w, 1] * W.vel[w, 1] + W.force[w, 2] * W.vel[w, 2])
-    if bond_damped:
-        bond_damping(P.omega, B, B.damping[0], B.damping[1])
-        finish_step(dt, half_skin, damp_t, damp_r, kick, drift_next, P, B, K)
+    if B is not None:
+        if bond_damped:
+            bond_damping(P.omega, B, B.damping[0], B.damping[1])
+            finish_step(dt, half_skin, damp_t, damp_r, kick, drift_next, P, B, K)
 
 
 @njit(cache=True, error_model="numpy")

@@ -260,3 +260,25 @@ def test_a_deck_with_rolling_friction_gets_its_rolling_torques(tmp_path):
     want = -0.1 * f_nh * (radius - 0.5 * delta) * spin / np.linalg.norm(spin)
     np.testing.assert_allclose(system.torque[0], want, rtol=1e-9, atol=0.0)
     assert np.all(system.torque[1] == 0.0)
+
+
+@pytest.mark.parametrize("text, steps", [(CRUSHED_PACK, 300), (FRICTIONAL_BED, 3000)], ids=["pack", "bed"])
+def test_a_scene_without_bonds_skips_the_bond_passes_without_changing_a_bit(tmp_path, text, steps):
+    """Without bonds the step kernels get None for the bond bundle (engine/system.py _advance), so
+    numba compiles them without the bond passes; given the empty bundle instead (the general path)
+    they give the same bits."""
+    from dembond.kernels.step import advance
+
+    pruned = _system(tmp_path, text)
+    path = tmp_path / "deck.yaml"
+    general, _ = build_system(load_deck(path))
+    general._advance = lambda nsteps, mid_step: advance(
+        nsteps, mid_step, general.step, general.dt, 0.5 * general.skin, general.gravity, general.damp_t,
+        general.damp_r, general._particles, general._pairs, general._bonds, general._walls, general._work)
+    general.initialise()
+    assert pruned.bond_i.shape[0] == 0
+    for system in (pruned, general):
+        system.run(steps)
+    for name in ("pos", "vel", "omega", "force", "hist", "wall_force", "energy"):
+        np.testing.assert_array_equal(getattr(pruned, name), getattr(general, name), err_msg=name)
+    assert np.count_nonzero(pruned.hist) > 0, "the scene's pairs must touch (their springs are history)"

@@ -66,3 +66,30 @@ def test_one_measurement_writes_the_table(tmp_path):
     assert data["machine"]["cores"] >= 1 and data["machine"]["cpu"]
     rows = list(csv.DictReader((tmp_path / "bench.csv").open()))
     assert rows[0]["scene"] == "free-flight-10k" and float(rows[0]["particle_steps_per_s"]) > 0
+
+
+def test_compile_times_count_each_compilation_once():
+    """Nested compilations (outer compiling inner) are charged to the innermost only, so the
+    families add up to no more than the wall time of the whole compilation."""
+    import time
+
+    from numba import njit
+
+    from dembond.bench.compiletime import CompileTimes, family_of
+    from dembond.kernels.vector import cross
+
+    @njit
+    def inner(x):
+        return x + 1.0
+
+    @njit
+    def outer(x):
+        return inner(x) * 2.0
+
+    with CompileTimes() as times:
+        start = time.perf_counter()
+        outer(1.0)
+        total = time.perf_counter() - start
+    assert 0.0 < sum(times.by_family.values()) <= total
+    assert set(times.by_family) == {"numba"}  # defined outside dembond/kernels
+    assert family_of(cross) == "vector"
