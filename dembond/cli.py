@@ -153,6 +153,41 @@ def summarize(run_dir, plots):
             click.echo(f"wrote {path}")
 
 
+def _frame_slice(text):
+    """'a:b:k' (Python slice of the frame indices, parts optional) or a single frame 'a'."""
+    try:
+        parts = [int(p) if p.strip() else None for p in text.split(":")]
+        if len(parts) == 1:
+            return slice(parts[0], None if parts[0] == -1 else parts[0] + 1)
+        if len(parts) > 3 or (len(parts) == 3 and parts[2] == 0):
+            raise ValueError
+    except ValueError:
+        _fail(f"error: --frames must be a:b:k (frame indices, as a Python slice: 0:10:2, ::5, -1), got {text!r}",
+              EXIT_INVALID)
+    return slice(*parts)
+
+
+@main.command()
+@click.argument("run_dir", type=click.Path(file_okay=False))
+@click.option("--frames", default=None, metavar="A:B:K",
+              help="Only these frames of results.h5 (a Python slice of their indices: 0:10:2, ::5, -1).")
+@click.option("--output", "-o", "out_dir", type=click.Path(file_okay=False), default=None,
+              help="Where to write the files (default: RUN_DIR/paraview).")
+def export(run_dir, frames, out_dir):
+    """Write the ParaView files (particles, bonds, cracks, walls: .vtp frames and .pvd collections)
+    of RUN_DIR from its results.h5 and bonds_broken.csv."""
+    from .analysis.export import export_run
+    from .analysis.frames import NoFrames
+
+    chosen = _frame_slice(frames) if frames is not None else slice(None)
+    try:
+        written = export_run(run_dir, out_dir, chosen)
+    except NoFrames as err:
+        _fail(f"error: {err}", EXIT_INVALID)
+    for path in written:
+        click.echo(f"wrote {path}")
+
+
 @main.command()
 @click.argument("scenes", nargs=-1)
 @click.option("--threads", "threads", default="1,2", show_default=True,

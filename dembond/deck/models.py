@@ -504,6 +504,10 @@ class Output(DeckModel):
     sample_every: Optional[Positive] = None
     frames_every: Optional[NonNegative] = None
     checkpoint_every: Optional[Positive] = None
+    paraview: Annotated[bool, Strict()] = Field(
+        True, description="write the frames as ParaView files under paraview/ as well (docs/visualisation.md); "
+                          "false skips them in big studies, `dembond export` writes them later",
+        json_schema_extra={"unit": "-"})
 
 
 # ---- the deck ----------------------------------------------------------------------------------

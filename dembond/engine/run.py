@@ -15,6 +15,7 @@ import numpy as np
 import yaml
 
 from .. import __version__
+from ..analysis.export import export_new_frames
 from ..analysis.summary import format_summary_table, summarize_run, write_summary
 from ..io.atomic import atomic_write_text
 from ..io.events import EventWriter
@@ -23,6 +24,7 @@ from ..io.timeseries import TimeseriesWriter
 from ..kernels.bonds import BOND_INTACT, BOND_LOST, BOND_SHEAR, BOND_TENSILE, bond_frequency_bound
 from ..kernels.observe import count_contacts
 from .bonding import form_bonds
+from .frames import bond_properties, frame_record, scene_properties
 from .ledger import LEDGER_COLUMNS, ledger
 from .progress import Progress
 from .setup import GROUP_PRESCRIBED
@@ -97,6 +99,13 @@ class RunController:
         bonds = dict(bond_i=system.bond_i, bond_j=system.bond_j) if self.bonds_formed else {}
         self.results = ResultsWriter(self.run_dir / "results.h5", ids=np.arange(system.n), radius=system.radius,
                                      observables=self.columns[2:], resume_step=resume_step, **bonds)
+        self.results.add_static(scene_properties(system, scene, self.material_names))
+        if self.bonds_formed:
+            self.results.add_static(bond_properties(system))
+        # ParaView files follow results.h5 at each checkpoint (analysis/export.py); on resume the
+        # frames up to the checkpoint have theirs already.
+        self.paraview = out.get("paraview", True) and self.frame_steps > 0
+        self.exported_up_to = resume_step if resume_step is not None else -1
         self.events = EventWriter(self.run_dir / "bonds_broken.csv", resume_step=resume_step)
         self.progress = Progress(self.run_dir / "run.log", self.end_step, dt, quiet=quiet)
         self._signal = None
@@ -154,7 +163,8 @@ class RunController:
         if self.frame_steps and (step % self.frame_steps == 0 or at_end):
             s = self.system
             self.results.write_frame(step, s.time, s.pos, s.vel, s.omega,
-                                     bond_state=s.bond_state if self.bonds_formed else None)
+                                     bond_state=s.bond_state if self.bonds_formed else None,
+                                     extra=frame_record(s, self.bonds_formed))
         if step % self.checkpoint_steps == 0 or at_end:
             self.checkpoint()
         return at_end
@@ -173,6 +183,7 @@ class RunController:
         self.bonds_formed = True
         self.reported_state = s.bond_state.copy()
         self.results.add_bonds(s.bond_i, s.bond_j)
+        self.results.add_static(bond_properties(s))
         self.progress.message(f"formed {m} bonds at step {int(s.step[0])} (t = {s.time:.6g} s)")
 
     def _report_events(self):
@@ -194,12 +205,22 @@ class RunController:
         self.timeseries.flush()
         self.events.flush()
         self.results.flush()
+        self._export_paraview()
         attrs = dict(deck_yaml=self.deck_text, resolved_yaml=self.resolved_text, code_version=__version__,
                      timing=json.dumps(self.timing), peak_wall_force=json.dumps(self.peak_wall_force),
                      end_step=self.end_step)
         with nonfinite_is_unstable(self.system):  # NaN/inf state: keep the last good checkpoint, exit 3
             save_checkpoint(self.run_dir / "checkpoint.h5", self.system, self.scene, attrs)
         self.write_run_info()
+
+    def _export_paraview(self):
+        """The ParaView files of the frames written since the last checkpoint (before the checkpoint
+        itself, so a resume never skips a frame's files)."""
+        if not self.paraview:
+            return
+        step = int(self.system.step[0])
+        export_new_frames(self.run_dir, after_step=self.exported_up_to)
+        self.exported_up_to = step
 
     def write_run_info(self):
         s = self.system
@@ -261,6 +282,7 @@ class RunController:
             self.events.flush()
             self.timeseries.flush()
             self.results.flush()
+            self._export_paraview()  # the frames before the blow-up, to look at what went wrong
             self._add_wall_time(started)
             self.write_run_info()
             message = explain_instability(str(err), self.system, self.scene, self.resolved["time"])  # + bond advice

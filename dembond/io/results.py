@@ -138,9 +138,26 @@ class ResultsWriter:
             f.create_dataset("bonds/j", data=np.asarray(bond_j, dtype=np.int64))
             self._require_layout(f)
 
+    def add_static(self, datasets: dict) -> None:
+        """Fixed datasets, name -> (array, attributes), each written once: those already in the file
+        (a resumed run) are kept. Object arrays are stored as strings."""
+        with h5py.File(self.path, "a") as f:
+            for name, (data, attrs) in datasets.items():
+                if name in f:
+                    continue
+                data = np.asarray(data)
+                if data.dtype == object:
+                    data = data.astype(h5py.string_dtype())
+                f.create_dataset(name, data=data).attrs.update(attrs)
+
     def write_frame(self, step: int, time: float, position: np.ndarray, velocity: np.ndarray,
-                    angular_velocity: np.ndarray, bond_state: np.ndarray | None = None) -> None:
-        """Append one snapshot (and any buffered observables); bond_state uses BOND_STATE_CODES."""
+                    angular_velocity: np.ndarray, bond_state: np.ndarray | None = None,
+                    extra: dict | None = None) -> None:
+        """Append one snapshot (and any buffered observables); bond_state uses BOND_STATE_CODES.
+
+        extra: more per-frame series, name -> value (engine/frames.py), each a `{step,time,value}`
+        group made at its first frame: a run resumed from an older file starts them late, and readers
+        match frames by step (analysis/frames.py)."""
         if self.has_bonds and bond_state is None:
             raise ValueError("this run has bonds: write_frame needs bond_state")
         with h5py.File(self.path, "a") as f:
@@ -149,6 +166,10 @@ class ResultsWriter:
                         np.asarray(data, dtype=np.float64)[None])
             if self.has_bonds:
                 _append(f[BOND_STATE], [step], [time], np.asarray(bond_state, dtype=np.int8)[None])
+            for name, data in (extra or {}).items():
+                data = np.asarray(data)
+                _require_series(f, name, data.shape, data.dtype)
+                _append(f[name], [step], [time], data[None])
             self._append_pending(f)
 
     def write_observables(self, step: int, time: float, values: Sequence[float]) -> None:
@@ -186,11 +207,12 @@ class ResultsWriter:
         atomic_write_text(self.xdmf_path, xdmf_text(self.path.name, self.n_particles, times))
 
 
-def _hyperslab(h5_name: str, dataset: str, frame: int, n_frames: int, n: int) -> str:
-    return (f'<DataItem ItemType="HyperSlab" Dimensions="1 {n} 3" Type="HyperSlab">'
-            f'<DataItem Dimensions="3 3" Format="XML">{frame} 0 0 1 1 1 1 {n} 3</DataItem>'
-            f'<DataItem Dimensions="{n_frames} {n} 3" NumberType="Float" Precision="8" Format="HDF">'
-            f'{h5_name}:/{dataset}</DataItem></DataItem>')
+def _frame_item(h5_name: str, dataset: str, frame: int, n_frames: int, n: int) -> str:
+    """Frame `frame` of a [frames, n, 3] dataset, in the HDF controller's own subset syntax
+    (file:/dataset|start:stride:count:dimensions), which ParaView's default XDMF reader (Xdmf3ReaderS)
+    reads; it skips a HyperSlab DataItem ("unrecognized array type") and shows no points."""
+    return (f'<DataItem Dimensions="{n} 3" NumberType="Float" Precision="8" Format="HDF">'
+            f'{h5_name}:/{dataset}|{frame} 0 0:1 1 1:1 {n} 3:{n_frames} {n} 3</DataItem>')
 
 
 def xdmf_text(h5_name: str, n: int, times: np.ndarray) -> str:
@@ -200,13 +222,13 @@ def xdmf_text(h5_name: str, n: int, times: np.ndarray) -> str:
     for k, t in enumerate(times):
         vectors = "".join(
             f'<Attribute Name="{field}" AttributeType="Vector" Center="Node">'
-            f'{_hyperslab(h5_name, f"{PARTICLES}/{field}/value", k, n_frames, n)}</Attribute>'
+            f'{_frame_item(h5_name, f"{PARTICLES}/{field}/value", k, n_frames, n)}</Attribute>'
             for field in FRAME_FIELDS[1:])
         grids.append(
             f'<Grid Name="frame_{k}" GridType="Uniform"><Time Value="{float(t)!r}"/>'
             f'<Topology TopologyType="Polyvertex" NumberOfElements="{n}" NodesPerElement="1"/>'
             f'<Geometry GeometryType="XYZ">'
-            f'{_hyperslab(h5_name, f"{PARTICLES}/position/value", k, n_frames, n)}</Geometry>'
+            f'{_frame_item(h5_name, f"{PARTICLES}/position/value", k, n_frames, n)}</Geometry>'
             f'<Attribute Name="radius" AttributeType="Scalar" Center="Node">'
             f'<DataItem Dimensions="{n}" NumberType="Float" Precision="8" Format="HDF">'
             f'{h5_name}:/{PARTICLES}/radius</DataItem></Attribute>'

@@ -12,6 +12,9 @@ from dembond.io.atomic import atomic_write_text
 RUN_OUTPUTS = ("deck.yaml", "resolved.yaml", "provenance.json", "run_info.json", "checkpoint.h5",
                "results.h5", "results.xdmf", "timeseries.csv", "bonds_broken.csv",
                "summary.json", "summary.csv")
+# The ParaView files (analysis/export.py): the collections and their frames, not the folder, where a
+# user may keep a ParaView state file.
+PARAVIEW_OUTPUTS = ("paraview/*.pvd", "paraview/*/frame_*.vtp")
 # Their presence means the directory holds a run someone may want to resume.
 _RUN_MARKERS = ("deck.yaml", "checkpoint.h5", "results.h5", "timeseries.csv")
 
@@ -26,6 +29,9 @@ def _remove_previous_outputs(run_dir: Path) -> None:
         # Temp files a killed atomic write left behind (see dembond.io.atomic).
         for leftover in run_dir.glob(f".{name}.tmp-*"):
             leftover.unlink(missing_ok=True)
+    for pattern in PARAVIEW_OUTPUTS:
+        for path in run_dir.glob(pattern):
+            path.unlink(missing_ok=True)
 
 
 def prepare_run_dir(out_dir: str | os.PathLike, deck_text: str, resolved_text: str,

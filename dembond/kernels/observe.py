@@ -1,7 +1,8 @@
-"""Scalar observables of the current state, computed at sample times only."""
+"""Observables of the current state, computed at sample and frame times only."""
 
 import math
 
+import numpy as np
 from numba import njit, prange
 
 from .contacts import wall_geometry
@@ -31,6 +32,24 @@ def count_contacts(pos, radius, row_start, nbr, bond_i, bond_j):
         if _touching(pos, radius, bond_i[b], bond_j[b]):
             total += 1
     return total
+
+
+@njit(cache=True)
+def contacts_per_particle(pos, radius, row_start, nbr, bond_i, bond_j):
+    """Each particle's number of particle contacts (delta > 0), over the same pairs as count_contacts:
+    the counts sum to twice its total. Serial: each pair adds to both its particles."""
+    n = pos.shape[0]
+    count = np.zeros(n, np.int32)
+    for i in range(n):
+        for p in range(row_start[i], row_start[i + 1]):
+            if _touching(pos, radius, i, nbr[p]):
+                count[i] += 1
+                count[nbr[p]] += 1
+    for b in range(bond_i.shape[0]):
+        if _touching(pos, radius, bond_i[b], bond_j[b]):
+            count[bond_i[b]] += 1
+            count[bond_j[b]] += 1
+    return count
 
 
 @njit(cache=True, inline="always")

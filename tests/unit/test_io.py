@@ -271,14 +271,17 @@ def test_xdmf_references_existing_datasets(tmp_path):
             names = {a.get("Name") for a in grid.findall("Attribute")}
             assert names == {"radius", "id", "velocity", "angular_velocity"}
             for item in grid.iter("DataItem"):
-                if item.get("Format") == "HDF":
-                    file_name, dataset = item.text.split(":")
-                    assert file_name == "results.h5"
-                    dims = tuple(int(d) for d in item.get("Dimensions").split())
+                assert item.get("Format") == "HDF" and item.get("ItemType") is None  # no HyperSlab items
+                file_name, dataset = item.text.split(":", 1)
+                assert file_name == "results.h5"
+                dims = tuple(int(d) for d in item.get("Dimensions").split())
+                if "|" in dataset:  # one frame: file:/dataset|start:stride:count:dimensions
+                    dataset, subset = dataset.split("|")
+                    start, stride, count, whole = ([int(x) for x in part.split()] for part in subset.split(":"))
+                    assert (start, stride, count) == ([k, 0, 0], [1, 1, 1], [1, N, 3])
+                    assert f[dataset].shape == tuple(whole) and dims == (N, 3)
+                else:
                     assert f[dataset].shape == dims
-                elif item.get("ItemType") == "HyperSlab":
-                    start = item.find("DataItem").text.split()
-                    assert start[:3] == [str(k), "0", "0"]
 
 
 # --- run directory and provenance --------------------------------------------------------------
@@ -290,6 +293,9 @@ def test_run_dir_refuses_then_overwrites_only_its_own_files(tmp_path):
     assert json.loads((out / "provenance.json").read_text()) == {"seed": 3}
     (out / "timeseries.csv").write_text("time,step\n")
     (out / "notes.txt").write_text("mine")
+    (out / "paraview" / "bonds").mkdir(parents=True)
+    for name in ("bonds.pvd", "bonds/frame_000000.vtp", "view.pvsm"):
+        (out / "paraview" / name).write_text("x")
 
     with pytest.raises(RunDirExistsError) as error:
         prepare_run_dir(out, "deck: 2\n", "", {}, overwrite=False)
@@ -301,6 +307,7 @@ def test_run_dir_refuses_then_overwrites_only_its_own_files(tmp_path):
     assert (out / "deck.yaml").read_text() == "deck: 2\n"
     assert not (out / "timeseries.csv").exists()
     assert (out / "notes.txt").read_text() == "mine"
+    assert sorted(p.name for p in (out / "paraview").rglob("*")) == ["bonds", "view.pvsm"]  # a user's state kept
 
 
 def test_provenance_records_inputs_and_environment():
