@@ -118,6 +118,10 @@ def _assert_same_run(dir_a, dir_b):
         assert a.keys() == b.keys(), name
         for key in a:
             assert np.array_equal(a[key], b[key]), f"{name}:{key} differs"
+    paraview = sorted(p.relative_to(dir_a) for p in (dir_a / "paraview").rglob("*.*"))
+    assert paraview and paraview == sorted(p.relative_to(dir_b) for p in (dir_b / "paraview").rglob("*.*"))
+    for name in paraview:  # the ParaView files the resumed run wrote after its checkpoint too
+        assert (dir_a / name).read_bytes() == (dir_b / name).read_bytes(), name
 
 
 @pytest.fixture(scope="module")
