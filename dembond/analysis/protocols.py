@@ -352,12 +352,19 @@ def _fretting(run_dir: Path, p: Protocol, resolved: dict, series: dict, events) 
     detach = detachment_times(radius.size, bond_i, bond_j, events)
     volume = 4.0 / 3.0 * math.pi * radius ** 3
 
-    full = int(math.floor(cycles + 1e-9))
+    # The run ends at the first step at or after time.end, up to one step past the last full cycle:
+    # that is not a cycle of its own.
+    info = run_dir / "run_info.json"
+    step = (json.loads(info.read_text(encoding="utf-8")).get("dt") or 0.0) * frequency if info.is_file() else 0.0
+    slack = max(1e-9, step)  # in cycles
+    full = int(math.floor(cycles + slack))
     ends = [k / frequency for k in range(1, full + 1)]
     numbers = list(range(1, full + 1))
-    if cycles - full > 1e-9:  # the run ended during a cycle: a last, partial row
+    if cycles - full > slack:  # the run ended during a cycle: a last, partial row
         ends.append(t_end)
         numbers.append(full + 1)
+    elif ends:  # the last cycle's row counts up to the run's last step
+        ends[-1] = max(ends[-1], t_end)
     ends = np.asarray(ends, dtype=np.float64)
     tolerance = 1e-9 / frequency
     detached = np.array([np.count_nonzero(detach <= t + tolerance) for t in ends], dtype=np.int64)

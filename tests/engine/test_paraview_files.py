@@ -233,3 +233,16 @@ def test_paraviews_default_readers_open_the_run(run, tmp_path):
     assert cracks["points"] == 1 and walls["cells"] > 0 and "force" in walls["arrays"]
     assert xdmf["reader"] == "Xdmf3ReaderS" and xdmf["times"] == 16 and xdmf["points"] == 4
     assert {"radius", "velocity"} <= set(xdmf["arrays"])
+
+
+def test_summarize_plots_draws_the_specimen(run):
+    pytest.importorskip("matplotlib")
+    from dembond.analysis.specimen import section_axes
+
+    result = _dembond("summarize", run, "--plots")
+    assert result.returncode == 0, result.stderr
+    assert (run / "specimen.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and "specimen.png" in result.stdout
+    assert "bonds_broken.png" in result.stdout
+    # the chain lies along x at y = 0: the x-z section through y = 0
+    with h5py.File(run / "results.h5", "r") as f:
+        assert section_axes(f["particles/all/position/value"][0], f["particles/all/radius"][()]) == (1, 0, 2, 0.0)

@@ -308,6 +308,28 @@ def test_fretting_cycles_detached_particles_and_worn_volume(tmp_path):
     assert rows[:, header.index("detached_in_cycle")].tolist() == [0, 1, 1, 2]
 
 
+def test_fretting_run_ending_a_step_past_its_last_cycle_has_no_extra_row(tmp_path):
+    """The run stops at the first step at or after time.end (configs/fretting.yaml: 3 cycles end
+    3.6 ns, less than one step, after 1.5 ms); that sliver is not a fourth cycle, and a particle
+    detached in it counts in cycle 3."""
+    f_osc, dt = 100.0, 1.0e-5
+    time = np.append(np.linspace(0, 0.03, 31), 0.03 + 0.4 * dt)
+    radius = [1e-4, 2e-4]
+    columns = {"time": time, **_wall("pad", 1e-3 + 0 * time, 0 * time)}
+    resolved = {"walls": [{"name": "pad", "material": "steel", "sphere": {"center": [0, 0, 1e-3], "radius": 1e-3},
+                           "motion": {"oscillate": {"amplitude": [1e-5, 0, 0], "frequency": f_osc}}}],
+                "protocol": {"kind": "fretting", "load": "pad"}}
+    run_dir = _write_run(tmp_path / "run", resolved, columns, [(0.03 + 0.2 * dt, 0, 0, 1, "tensile")], [(0, 1)],
+                         radius)
+    info = json.loads((run_dir / "run_info.json").read_text())
+    (run_dir / "run_info.json").write_text(json.dumps({**info, "dt": dt}))
+    r = _analyze(run_dir)
+    header, rows = _read_csv(run_dir / "wear.csv")
+    assert rows[:, 0].tolist() == [1, 2, 3]
+    assert rows[:, 1] == pytest.approx([0.01, 0.02, 0.03 + 0.4 * dt])
+    assert rows[:, 2].tolist() == [0, 0, 2] and r["detached_particles"] == 2
+
+
 # ---- summary and command line ------------------------------------------------------------------
 
 def test_summary_carries_the_protocol_results(tmp_path):
@@ -338,9 +360,30 @@ def test_summarize_plots_writes_pngs(tmp_path):
     run_dir, _, _ = _ucs_run(tmp_path)
     result = CliRunner().invoke(main, ["summarize", str(run_dir), "--plots"])
     assert result.exit_code == 0, result.output
-    for name in ("stress_strain.png", "bonds_broken.png", "energy.png"):
+    for name in ("stress_strain.png", "bonds_broken.png"):
         assert (run_dir / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", name
         assert name in result.output
+    # its only ledger column, kinetic energy, is zero throughout: nothing to draw; no frames: no specimen
+    assert not (run_dir / "energy.png").exists() and not (run_dir / "specimen.png").exists()
+
+
+def test_energy_plot_draws_the_terms_that_are_not_zero():
+    from dembond.analysis.plots import energy_terms
+
+    zero, some = np.zeros(4), np.array([0.0, 1.0, 2.0, 0.5])
+    series = {"time": some, "kinetic_energy": some, "gravitational_energy": zero, "bond_energy": some,
+              "work_in": zero, "energy_balance": zero}
+    assert energy_terms(series) == ["kinetic_energy", "bond_energy", "energy_balance"]
+
+
+def test_plots_of_a_run_without_bonds_leave_out_the_bonds_plot(tmp_path):
+    pytest.importorskip("matplotlib")
+    from dembond.analysis.plots import write_plots
+
+    time = np.linspace(0, 1e-3, 11)
+    run_dir = _write_run(tmp_path / "run", {"name": "loose"}, {"time": time, "kinetic_energy": time,
+                                                               "work_in": 2 * time, "energy_balance": -time})
+    assert [p.name for p in write_plots(run_dir, summarize_run(run_dir))] == ["energy.png"]
 
 
 def test_summarize_plots_without_matplotlib_exits_2(tmp_path, monkeypatch):
