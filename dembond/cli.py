@@ -119,7 +119,7 @@ def resume(checkpoint, until, quiet, threads):
 @main.command()
 @click.argument("run_dir", type=click.Path(file_okay=False))
 @click.option("--plots", is_flag=True,
-              help="Also write PNG plots (stress_strain, bonds_broken, energy); needs dembond[plots].")
+              help="Also write PNG plots (stress_strain, bonds_broken, energy, wear, specimen); needs dembond[plots].")
 def summarize(run_dir, plots):
     """Summarize a finished (or partial) run directory: summary.json, summary.csv and a table.
 

@@ -50,8 +50,9 @@ def _require_series(f: h5py.File, group: str, frame_shape: tuple[int, ...], dtyp
 def _append(g: h5py.Group, steps: Sequence[int], times: Sequence[float], values: np.ndarray) -> None:
     n0, k = g["step"].shape[0], len(steps)
     for name, data in (("value", values), ("time", times), ("step", steps)):
-        g[name].resize(n0 + k, axis=0)
-        g[name][n0:n0 + k] = data
+        dataset = g[name]
+        dataset.resize(n0 + k, axis=0)
+        dataset[n0:n0 + k] = data
 
 
 def _truncate(g: h5py.Group, resume_step: int) -> None:

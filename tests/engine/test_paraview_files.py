@@ -246,3 +246,35 @@ def test_summarize_plots_draws_the_specimen(run):
     # the chain lies along x at y = 0: the x-z section through y = 0
     with h5py.File(run / "results.h5", "r") as f:
         assert section_axes(f["particles/all/position/value"][0], f["particles/all/radius"][()]) == (1, 0, 2, 0.0)
+
+
+NEWER_DATASETS = ("particles/all/force", "particles/all/torque", "particles/all/contacts", "particles/all/material",
+                  "particles/all/group", "bonds/normal_force", "bonds/shear_force", "bonds/twisting_moment",
+                  "bonds/bending_moment", "bonds/radius", "bonds/normal_strength", "bonds/shear_strength", "walls")
+
+
+def test_export_of_a_run_recorded_before_loads_and_walls(run, tmp_path):
+    old = tmp_path / "old"
+    old.mkdir()
+    for name in ("results.h5", "resolved.yaml", "bonds_broken.csv"):
+        shutil.copy(run / name, old / name)
+    with h5py.File(old / "results.h5", "a") as f:
+        for name in NEWER_DATASETS:
+            del f[name]
+    result = _dembond("export", old)
+    assert result.returncode == 0, result.stderr
+    last = collection(old / "paraview" / "particles.pvd")[-1][1]
+    got = fields(read_vtp(last).GetPointData())
+    assert {"velocity", "displacement", "damage", "fragment"} <= set(got) and "force" not in got
+    np.testing.assert_array_equal(got["fragment"], [0, 0, 1, 1])
+    bonds = fields(read_vtp(collection(old / "paraview" / "bonds.pvd")[-1][1]).GetCellData())
+    assert bonds["length"].size == 2 and "normal_stress" not in bonds
+    # the walls come from resolved.yaml, placed and loaded from the time series at the frame's step
+    t, path = collection(old / "paraview" / "walls.pvd")[-1]
+    walls = read_vtp(path)
+    points = vtk_to_numpy(walls.GetPoints().GetData())
+    owner = fields(walls.GetCellData())["wall"]
+    cells = vtk_to_numpy(walls.GetPolys().GetConnectivityArray()).reshape(-1, 3)
+    ball = points[np.unique(cells[owner == 1])]
+    np.testing.assert_allclose(ball.mean(axis=0), SPHERE_START + [0, 0, SPHERE_SPEED * t], atol=1e-9)
+    assert "force" in fields(walls.GetCellData())
