@@ -19,6 +19,9 @@ import xml.etree.ElementTree as ET
 import h5py
 import numpy as np
 import pytest
+from click.testing import CliRunner
+
+from dembond.cli import main
 
 from dembond.io.events import read_events
 
@@ -75,6 +78,10 @@ def _deck(tmp_path, name, paraview=True):
 
 def _dembond(*args):
     return subprocess.run([sys.executable, "-m", "dembond.cli", *map(str, args)], capture_output=True, text=True)
+
+
+def _export(*args):
+    return CliRunner().invoke(main, ["export", *map(str, args)])
 
 
 @pytest.fixture(scope="module")
@@ -182,23 +189,23 @@ def test_export_writes_the_runs_files_again_and_subsets(run, tmp_path):
     quiet = _dembond("run", _deck(tmp_path, "chain", paraview=False), "-q")
     assert quiet.returncode == 0, quiet.stderr
     assert not (tmp_path / "chain" / "paraview").exists()
-    result = _dembond("export", tmp_path / "chain")
-    assert result.returncode == 0, result.stderr
+    result = _export(tmp_path / "chain")
+    assert result.exit_code == 0, result.output
     ours, theirs = run / "paraview", tmp_path / "chain" / "paraview"
     mine = sorted(p.relative_to(ours) for p in ours.rglob("*.*"))
     assert mine == sorted(p.relative_to(theirs) for p in theirs.rglob("*.*")) and len(mine) == 4 + 4 * 16
     for name in mine:
         assert (ours / name).read_bytes() == (theirs / name).read_bytes(), name
 
-    result = _dembond("export", run, "--frames", "2:12:5", "-o", tmp_path / "some")
-    assert result.returncode == 0, result.stderr
+    result = _export(run, "--frames", "2:12:5", "-o", tmp_path / "some")
+    assert result.exit_code == 0, result.output
     assert [p.name for _, p in collection(tmp_path / "some" / "bonds.pvd")] == ["frame_000002.vtp",
                                                                               "frame_000007.vtp"]
     for bad in ("a:b", "1:2:0", "1:2:3:4"):
-        result = _dembond("export", run, "--frames", bad)
-        assert result.returncode == 2 and "--frames" in result.stderr
-    result = _dembond("export", tmp_path)
-    assert result.returncode == 2 and "results.h5" in result.stderr
+        result = _export(run, "--frames", bad)
+        assert result.exit_code == 2 and "--frames" in result.output
+    result = _export(tmp_path)
+    assert result.exit_code == 2 and "results.h5" in result.output and "Traceback" not in result.output
 
 
 PVPYTHON_SCRIPT = """
@@ -239,10 +246,10 @@ def test_summarize_plots_draws_the_specimen(run):
     pytest.importorskip("matplotlib")
     from dembond.analysis.specimen import section_axes
 
-    result = _dembond("summarize", run, "--plots")
-    assert result.returncode == 0, result.stderr
-    assert (run / "specimen.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and "specimen.png" in result.stdout
-    assert "bonds_broken.png" in result.stdout
+    result = CliRunner().invoke(main, ["summarize", str(run), "--plots"])
+    assert result.exit_code == 0, result.output
+    assert (run / "specimen.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and "specimen.png" in result.output
+    assert "bonds_broken.png" in result.output
     # the chain lies along x at y = 0: the x-z section through y = 0
     with h5py.File(run / "results.h5", "r") as f:
         assert section_axes(f["particles/all/position/value"][0], f["particles/all/radius"][()]) == (1, 0, 2, 0.0)
@@ -261,8 +268,8 @@ def test_export_of_a_run_recorded_before_loads_and_walls(run, tmp_path):
     with h5py.File(old / "results.h5", "a") as f:
         for name in NEWER_DATASETS:
             del f[name]
-    result = _dembond("export", old)
-    assert result.returncode == 0, result.stderr
+    result = _export(old)
+    assert result.exit_code == 0, result.output
     last = collection(old / "paraview" / "particles.pvd")[-1][1]
     got = fields(read_vtp(last).GetPointData())
     assert {"velocity", "displacement", "damage", "fragment"} <= set(got) and "force" not in got
