@@ -219,6 +219,9 @@ def _frame_item(h5_name: str, dataset: str, frame: int, n_frames: int, n: int) -
 def xdmf_text(h5_name: str, n: int, times: np.ndarray) -> str:
     """XDMF 3: a temporal collection with one Polyvertex grid per frame, pointing into the h5 file."""
     n_frames = len(times)
+    # One vertex cell per particle (without cells ParaView draws nothing): the ids are 0..N-1 in order.
+    vertices = (f'<DataItem Dimensions="{n}" NumberType="Int" Precision="8" Format="HDF">'
+                f'{h5_name}:/{PARTICLES}/id</DataItem>')
     grids = []
     for k, t in enumerate(times):
         vectors = "".join(
@@ -227,7 +230,7 @@ def xdmf_text(h5_name: str, n: int, times: np.ndarray) -> str:
             for field in FRAME_FIELDS[1:])
         grids.append(
             f'<Grid Name="frame_{k}" GridType="Uniform"><Time Value="{float(t)!r}"/>'
-            f'<Topology TopologyType="Polyvertex" NumberOfElements="{n}" NodesPerElement="1"/>'
+            f'<Topology TopologyType="Polyvertex" NumberOfElements="{n}" NodesPerElement="1">{vertices}</Topology>'
             f'<Geometry GeometryType="XYZ">'
             f'{_frame_item(h5_name, f"{PARTICLES}/position/value", k, n_frames, n)}</Geometry>'
             f'<Attribute Name="radius" AttributeType="Scalar" Center="Node">'

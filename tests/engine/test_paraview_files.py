@@ -238,7 +238,7 @@ def test_paraviews_default_readers_open_the_run(run, tmp_path):
     assert particles["points"] == 4 and {"radius", "damage", "fragment", "velocity"} <= set(particles["arrays"])
     assert bonds["cells"] == 2 and {"normal_stress", "utilisation"} <= set(bonds["arrays"])
     assert cracks["points"] == 1 and walls["cells"] > 0 and "force" in walls["arrays"]
-    assert xdmf["reader"] == "Xdmf3ReaderS" and xdmf["times"] == 16 and xdmf["points"] == 4
+    assert xdmf["reader"] == "Xdmf3ReaderS" and xdmf["times"] == 16 and xdmf["points"] == xdmf["cells"] == 4
     assert {"radius", "velocity"} <= set(xdmf["arrays"])
 
 
