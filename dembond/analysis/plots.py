@@ -131,12 +131,14 @@ def write_plots(run_dir, summary: dict | None = None) -> list[Path]:
 
     wear = _table(run_dir / "wear.csv") if "wear.csv" in files else None
     if wear is not None and wear["cycle"].size:
+        from matplotlib.ticker import MaxNLocator
+
         fig = Figure(figsize=(6.4, 4.8))
         ax = fig.add_subplot()
         worn = ax.plot(wear["cycle"], wear["worn_volume"] * 1e9, "o-", label="worn volume")
         ax.set_xlabel("cycle")
         ax.set_ylabel("worn volume [mm³]")
-        ax.set_xticks(wear["cycle"])
+        ax.xaxis.set_major_locator(MaxNLocator(integer=True))  # whole cycles
         other = ax.twinx()
         detached = other.plot(wear["cycle"], wear["detached"], "s--", color="C1", label="detached particles")
         other.set_ylabel("detached particles")
