@@ -20,7 +20,6 @@ from dembond.analysis.wall_surfaces import drawing_box, wall_surface
 from dembond.io.vtk import write_collection, write_polydata
 
 PARAVIEW_DIR = "paraview"
-KINDS = ("particles", "bonds", "cracks", "walls")
 PARTICLE_FIELDS = ("id", "radius", "velocity", "angular_velocity", "force", "torque", "displacement", "material",
                    "group", "contacts", "bonds", "damage", "fragment")
 
@@ -31,9 +30,12 @@ def frame_file(kind: str, k: int) -> str:
 
 def kinds_of(frames: RunFrames) -> tuple[str, ...]:
     """The kinds a run has: no bonds or cracks without bonds, no walls without walls."""
-    return tuple(kind for kind in KINDS
-                 if not (kind in ("bonds", "cracks") and not frames.has_bonds) and not (kind == "walls"
-                                                                                       and not frames.walls))
+    kinds = ["particles"]
+    if frames.has_bonds:
+        kinds += ["bonds", "cracks"]
+    if frames.walls:
+        kinds.append("walls")
+    return tuple(kinds)
 
 
 def _walls_polydata(walls: list[dict], box) -> tuple[np.ndarray, np.ndarray, dict]:
