@@ -557,6 +557,9 @@ class Output(DeckModel):
                                                        "time.end / 20; 0: none)", "s")] = None
     checkpoint_every: Annotated[Optional[Positive], key("interval of checkpoint.h5 refreshes (default time.end / "
                                                         "10)", "s")] = None
+    paraview: Annotated[bool, Strict(), key("write the frames as ParaView files under paraview/ as well "
+                                            "(docs/visualisation.md); false skips them in big studies, "
+                                            "`dembond export` writes them later", "-")] = True
 
 
 # ---- the deck ----------------------------------------------------------------------------------
