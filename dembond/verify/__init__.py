@@ -1,0 +1,1 @@
+"""`dembond verify`: the validation cases as a user command, with a report (docs/verification.md)."""

@@ -1,0 +1,3 @@
+"""The verification cases; importing this package registers them (dembond/verify/case.py)."""
+
+from . import chung_ooi  # noqa: F401
