@@ -205,6 +205,31 @@ def bench(scenes, threads, rounds, peers, general, accuracy, quick, out_dir, lis
     click.echo(f"wrote {out / 'bench.csv'} and {out / 'bench.json'}")
 
 
+@main.command()
+@click.option("--quick", is_flag=True, help="Only the quick subset of the cases (about 2 minutes).")
+@click.option("--case", "case_names", multiple=True, metavar="NAME",
+              help="Run this case (repeatable); see --list.")
+@click.option("--output", "-o", "out_dir", type=click.Path(file_okay=False), default="verify",
+              show_default=True, help="Directory for verify.json, verify.md and figures/.")
+@click.option("--list", "list_only", is_flag=True, help="List the cases and exit.")
+def verify(quick, case_names, out_dir, list_only):
+    """Run the validation cases through the engine and write a report (exit 1 if any row fails)."""
+    from .verify.case import all_cases
+    from .verify.runner import UnknownCaseError, select, verify as run_verify
+
+    if list_only:
+        for case in all_cases().values():
+            click.echo(f"{case.name:<24} {'quick' if case.quick else 'full '}  {case.title}")
+        return
+    try:
+        select(case_names, quick)
+    except UnknownCaseError as err:
+        _fail(f"error: {err}", EXIT_INVALID)
+    results = run_verify(Path(out_dir), case_names, quick, argv=sys.argv, echo=click.echo)
+    if not all(r.passed for r in results):
+        sys.exit(EXIT_ERROR)
+
+
 def _study_options(command):
     from .study.backends import BACKENDS
 

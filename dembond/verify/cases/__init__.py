@@ -1,3 +1,3 @@
 """The verification cases; importing this package registers them (dembond/verify/case.py)."""
 
-from . import bonds, chung_ooi, convergence, specimen  # noqa: F401
+from . import chung_ooi, bonds, convergence, specimen  # noqa: F401

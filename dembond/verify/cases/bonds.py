@@ -210,40 +210,43 @@ def cantilever_static(rec, n, load):
     return system
 
 
-@case("bond-cantilever", title="Clamped chain of bonds under a static tip load", group="Bonded particles",
-      source="exact discrete solution of MODEL.md 4's springs (closed_forms.cantilever_exact)",
+CANTILEVER_SOURCE = "exact discrete solution of MODEL.md 4's springs (closed_forms.cantilever_exact)"
+
+
+@case("bond-cantilever-5", title="Clamped chain of 5 bonds under a static tip force or torque",
+      group="Bonded particles", source=CANTILEVER_SOURCE, quick=True,
       proves="bending, shear, axial and twist stiffness of a bond chain, the shear force's moment, and that "
-             "damping does not bias statics", quick=False)
-def cantilever(rec):
-    """Chains of N = 5 and 10 bonds, root clamped, constant tip force (transverse, axial) or torque,
-    default bond damping plus Cundall particle damping 0.7 (both vanish at equilibrium, so neither
-    can shift the static answer). Without the shear force's moment (or the w x r terms) the chain
-    deflects in shear only: 0.5 % of the exact value for N = 10 (MODEL.md 2: "barely bends")."""
-    for n in (5, 10):
-        for load in ("bending", "axial", "twist"):
-            system = cantilever_static(rec, n, load)
-            if load == "bending" and n == 10:
-                y = system.pos[:, 1]
-                xs = np.arange(n + 1)
-                p = cantilever_load(n, load)
-                # the exact deflection of every sphere: w_k from the same derivation, k spheres out
-                area, _, bend = cf.bond_section(RADIUS)
-                k_b, l = S_N * bend, CANT_D
-                phi = [(p * l / k_b) * (j * n - j * j / 2.0) for j in range(n + 1)]
-                w = [0.0]
-                for j in range(n):
-                    w.append(w[-1] + p / (S_T * area) + 0.5 * l * (phi[j] + phi[j + 1]))
-                rec.figure("deflection", "Cantilever (N = 10): deflection along the chain", "sphere",
-                           "deflection [um]").add("exact discrete chain", xs, np.array(w) * 1e6, "line").add(
-                    "dembond", xs, y * 1e6, "points")
+             "damping does not bias statics")
+def cantilever_5(rec):
+    """Chain of N = 5 bonds, root clamped, constant tip force (transverse, axial) or torque, default
+    bond damping plus Cundall particle damping 0.7 (both vanish at equilibrium, so neither can shift
+    the static answer)."""
+    for load in ("bending", "axial", "twist"):
+        cantilever_static(rec, 5, load)
 
 
-@case("bond-cantilever-quick", title="Clamped chain of 5 bonds, transverse tip load", group="Bonded particles",
-      source="exact discrete solution of MODEL.md 4's springs (closed_forms.cantilever_exact)",
-      proves="the bending and shear stiffness of a short bond chain (the quick subset of bond-cantilever)",
-      quick=True)
-def cantilever_quick(rec):
-    cantilever_static(rec, 5, "bending")
+@case("bond-cantilever-10", title="Clamped chain of 10 bonds under a static tip force or torque",
+      group="Bonded particles", source=CANTILEVER_SOURCE, quick=False,
+      proves="as bond-cantilever-5 for a longer chain, where bending dominates (99.5 % of the deflection)")
+def cantilever_10(rec):
+    """As bond-cantilever-5 with N = 10. Without the shear force's moment (or the w x r terms) the
+    chain deflects in shear only: 0.5 % of the exact value (MODEL.md 2: a bonded chain "barely
+    bends"); J for I halves the bending term."""
+    n = 10
+    for load in ("bending", "axial", "twist"):
+        system = cantilever_static(rec, n, load)
+        if load == "bending":
+            p = cantilever_load(n, load)
+            # the exact deflection of every sphere k, from the derivation of cantilever_exact
+            k_b, l = S_N * BEND, CANT_D
+            phi = [(p * l / k_b) * (j * n - j * j / 2.0) for j in range(n + 1)]
+            w = [0.0]
+            for j in range(n):
+                w.append(w[-1] + p / (S_T * AREA) + 0.5 * l * (phi[j] + phi[j + 1]))
+            xs = np.arange(n + 1)
+            rec.figure("deflection", "Cantilever (N = 10): deflection along the chain", "sphere",
+                       "deflection [um]").add("exact discrete chain", xs, np.array(w) * 1e6, "line").add(
+                "dembond", xs, system.pos[:, 1] * 1e6, "points")
 
 
 # ---- lattice modulus (run outputs) -------------------------------------------------------------

@@ -361,6 +361,7 @@ def test_5(rec):
                      "psi_1 = V_t / (mu v_n)", "psi_2 = V_t' / (mu v_n')")
     fig.add("rigid body, sliding", x, line, "dashed")
     for name, pts in curves.items():
+        pts = [p for p in pts if p[0] <= 14.0]   # the paper's range
         fig.add(f"dembond, {name}", [p[0] for p in pts], [p[1] for p in pts], "points")
 
 
