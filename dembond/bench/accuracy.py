@@ -7,7 +7,7 @@ accuracy knobs:
   and largest overlap against Hertz theory (Johnson 1985, section 11.4);
   ``hertz_impact_damped`` is the same impact with e = 0.5: the restitution against e.
 - ``cantilever``: a clamped chain of 10 bonds under a tip load. Static tip deflection against the
-  exact discrete solution (tests/validation/test_bonds.py, cantilever_exact); the first
+  exact discrete solution (dembond/verify/closed_forms.py, cantilever_exact); the first
   overshoot of the tip against the finest-step run.
 - ``compression``: a bonded packed cylinder (343 spheres) crushed between platens. Young's
   modulus and peak stress (dembond/analysis/protocols.py) against the finest-step run, whose
@@ -52,6 +52,8 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from dembond.verify.closed_forms import HERTZ_TIME_FACTOR, cantilever_exact, hertz_impact, restitution_ode
+
 CONFIG_DIR = Path(__file__).resolve().parents[2] / "configs" / "bench" / "accuracy"
 COMMAND = "dembond bench --accuracy"
 DEFAULT_FRACTIONS = {"rayleigh_fraction": 0.2, "bond_fraction": 0.2}
@@ -71,57 +73,7 @@ CSV_COLUMNS = ["case", "knob", "value", "dt", "dt_fraction_of_auto", "dt_source"
                "energy_drift", "note"]
 
 
-# ---- closed forms ------------------------------------------------------------------------------
-
-# Hertz impact: t_c = 2 delta_max / v * int_0^1 dx / sqrt(1 - x^(5/2)) (Johnson 1985, eq. 11.24:
-# t_c = 2.94 delta_max / V = 2.87 (m^2 / (R E*^2 V))^(1/5)); the integral is
-# sqrt(pi) Gamma(2/5) / ((5/2) Gamma(9/10)) = 1.47164, so t_c = 2.94328 delta_max / v
-# = 2.86827 (m*^2 / (R* E*^2 v))^(1/5) (Thornton's and Chung & Ooi's 2.868 to four digits).
-HERTZ_TIME_FACTOR = 2.0 * math.sqrt(math.pi) * math.gamma(0.4) / (2.5 * math.gamma(0.9))
-
-
-def hertz_impact(m_star, r_star, e_star, v):
-    """(delta_max, t_c) of an elastic Hertz impact at relative normal approach speed v."""
-    delta_max = (15.0 * m_star * v ** 2 / (16.0 * e_star * math.sqrt(r_star))) ** 0.4
-    return delta_max, HERTZ_TIME_FACTOR * delta_max / v
-
-
-def restitution_ode(m_star, r_star, e_star, v, e):
-    """The rebound / approach speed of MODEL.md section 3's damped Hertz law, from an accurate ODE
-    solution (scipy's DOP853 at rtol 1e-13); None without scipy."""
-    try:
-        from scipy.integrate import solve_ivp
-    except ImportError:
-        return None
-    beta = math.log(e) / math.sqrt(math.log(e) ** 2 + math.pi ** 2) if e < 1.0 else 0.0
-    damp = 2.0 * math.sqrt(5.0 / 6.0) * beta
-
-    def rhs(_t, y):
-        delta, rate = y
-        d = max(delta, 0.0)
-        s_n = 2.0 * e_star * math.sqrt(r_star * d)
-        force = 4.0 / 3.0 * e_star * math.sqrt(r_star) * d ** 1.5 - damp * math.sqrt(s_n * m_star) * rate
-        return [rate, -force / m_star]
-
-    def apart(t, y):
-        return y[0] if t > 0.0 else 1.0
-
-    apart.terminal, apart.direction = True, -1
-    t_c = hertz_impact(m_star, r_star, e_star, v)[1]
-    sol = solve_ivp(rhs, [0.0, 10.0 * t_c], [0.0, v], method="DOP853", rtol=1e-13, atol=[1e-20, 1e-12 * v],
-                    events=apart)
-    if not sol.t_events[0].size:
-        return None
-    return float(-sol.y_events[0][0][1] / v)
-
-
-def cantilever_exact(n, p, l, r_b, s_n, s_t):
-    """Static tip deflection of a clamped chain of n bonds (spacing l, bond radius r_b) under a
-    transverse tip force p: P L^2 (4N^3 - N) / (12 S_n I) + N P / (S_t A), I = pi R_B^4 / 4,
-    A = pi R_B^2 (derived in tests/validation/test_bonds.py, cantilever_exact)."""
-    area, bend = math.pi * r_b ** 2, math.pi * r_b ** 4 / 4.0
-    return p * l ** 2 * (4 * n ** 3 - n) / (12.0 * s_n * bend) + n * p / (s_t * area)
-
+# ---- closed forms: dembond/verify/closed_forms.py (shared with `dembond verify` and the tests) ---
 
 # ---- settings ----------------------------------------------------------------------------------
 
@@ -223,7 +175,7 @@ class HertzCase(Case):
         self.m_star, self.r_star = mass / 2.0, self.radius / 2.0
         self.e_star = glass["youngs_modulus"] / (2.0 * (1.0 - glass["poisson_ratio"] ** 2))
         self.restitution = float(self.template["interactions"][0]["restitution"])
-        delta_max, t_c = hertz_impact(self.m_star, self.r_star, self.e_star, self.speed)
+        delta_max, _, t_c = hertz_impact(self.m_star, self.r_star, self.e_star, self.speed)
         self.references = {
             "contact_time": (t_c, f"Hertz: t_c = {HERTZ_TIME_FACTOR:.5f} delta_max / v (Johnson 1985 eq. 11.24)"),
             "max_overlap": (delta_max, "Hertz: delta_max = (15 m* v^2 / (16 E* sqrt(R*)))^(2/5)"),
@@ -295,7 +247,7 @@ class CantileverCase(Case):
         n = int(tip["ids"][0])
         r_b = float(bonds.get("radius_ratio", 1.0)) * radius
         exact = cantilever_exact(n, p, spacing, r_b, float(bonds["normal_stiffness"]),
-                                 float(bonds["shear_stiffness"]))
+                                 float(bonds["shear_stiffness"]))["w"]
         self.references = {
             "tip_deflection_static": (exact, "exact discrete chain: P L^2 (4N^3 - N)/(12 S_n I) + N P/(S_t A)"),
             "tip_deflection_peak": None,

@@ -1,10 +1,23 @@
 """Per-pair material tables mixed once at setup (MODEL.md section 3), and the Rayleigh time step."""
 
 import math
+import os
 
 import numpy as np
 
 from ..kernels.hertz import COL_BETA, COL_ESTAR, COL_GSTAR, COL_MU_R, COL_MU_S, N_COLS
+
+
+# A planted physics error for the verification suite's own test (tests/validation/
+# test_verify_cases.py), never for use: read once at import, it only flips a sign in the mixed
+# tables built at setup, so the kernels and the normal path are untouched.
+#   friction-sign: the Coulomb limit mu_s F_nH acts along the slip instead of against it
+#   damping-sign:  the restitution damping pumps energy in instead of taking it out
+TEST_FAULT_ENV = "DEMBOND_TEST_FAULT"
+TEST_FAULTS = {"friction-sign": COL_MU_S, "damping-sign": COL_BETA}
+TEST_FAULT = os.environ.get(TEST_FAULT_ENV) or None
+if TEST_FAULT is not None and TEST_FAULT not in TEST_FAULTS:
+    raise ImportError(f"{TEST_FAULT_ENV}={TEST_FAULT!r}: the planted faults are {', '.join(TEST_FAULTS)}")
 
 
 def damping_ratio(restitution):
@@ -33,6 +46,8 @@ def _row(mat_a, mat_b, law):
     row[COL_BETA] = damping_ratio(law["restitution"])
     row[COL_MU_S] = law["friction"]
     row[COL_MU_R] = law["rolling_friction"]
+    if TEST_FAULT is not None:
+        row[TEST_FAULTS[TEST_FAULT]] *= -1.0
     return row
 
 

@@ -4,13 +4,12 @@ from __future__ import annotations
 
 import json
 import math
-import os
 from pathlib import Path
 
 from dembond.io.atomic import atomic_write_text
 from dembond.io.provenance import make_provenance
 
-FAULT_ENV = "DEMBOND_TEST_FAULT"
+from dembond.engine.materials import TEST_FAULT, TEST_FAULT_ENV as FAULT_ENV
 
 
 def _cpu_model():
@@ -32,7 +31,7 @@ def machine_and_code(argv):
             "git_dirty": prov["git_dirty"], "versions": prov["versions"], "hostname": prov["hostname"],
             "platform": prov["platform"], "cpu": _cpu_model(), "cpu_count": prov["cpu_count"],
             "numba_threads": numba.config.NUMBA_NUM_THREADS, "started_utc": prov["started_utc"],
-            "argv": prov["argv"], "test_fault": os.environ.get(FAULT_ENV) or None}
+            "argv": prov["argv"], "test_fault": TEST_FAULT}
 
 
 def _clean(x):

@@ -33,25 +33,44 @@ import pytest
 
 from bond_scenes import (
     BondReplica,
-    FrameProbe,
-    GAP,
     RADIUS,
     S_N,
     S_T,
     Sphere,
-    bond_energy,
     bond_section,
     bonds_section,
     build,
-    compare_in_lockstep,
     eigenfrequencies,
     inertia,
-    kinetic_energy,
     mass,
     period_from_crossings,
     stiffness_matrix,
     superpose_spin,
 )
+from dembond.verify import scenes as verify_scenes
+from dembond.verify.cases.bonds import (  # the scenes and closed forms the verification cases define
+    ABOUT_N_KEYS,
+    CANT_D,
+    FRAME_AMP,
+    FRAME_D,
+    FRAME_SPP,
+    FRAME_TOL,
+    PAIR_A,
+    PAIR_SIGNAL,
+    PERIOD_TOL,
+    PERIODS_MEASURED,
+    cantilever_deck,
+    cantilever_exact,
+    cantilever_load,
+    frame_frequencies,
+    frame_run as _frame_run,
+    frame_system,
+    pair_dt,
+    pair_frame_vibration,
+    pair_frequencies,
+    pair_mode_spheres,
+)
+from dembond.verify.cases.convergence import sc_block
 
 M = mass()
 I_P = inertia()
@@ -66,136 +85,18 @@ def _one_numba_thread():
     numba.set_num_threads(before)
 
 
-def _positions(system):
-    return np.array(system.pos)
-
-
 # =============================================================================================
 # 1. Free vibration of two bonded equal spheres
 # =============================================================================================
 
-PAIR_GAP = 1.0e-4
-PAIR_D = 2.0 * RADIUS * (1.0 + PAIR_GAP)
-PAIR_A = 0.5 * PAIR_D
-PERIOD_TOL = 0.005          # relative, the brief's 0.5 %
-STEPS_PER_PERIOD = 200      # of the fastest pair mode: Verlet's period error (w dt)^2/24 = 4e-5
-PERIODS_MEASURED = 8
-
-
-def pair_frequencies(s_n=S_N, s_t=S_T, a=PAIR_A):
-    """Closed-form angular frequencies of the four antisymmetric modes of an equal-sphere pair.
-
-    Springs (MODEL.md section 4): k_ax = S_n A, k_sh = S_t A, k_b = S_n I, k_tw = S_t J, I = J/2.
-    Bond along x, spheres at -a and +a, each of mass m and inertia I_p = 2/5 m R^2.
-
-    axial:   relative stretch u = x_j - x_i - L, F on j = -k_ax u; reduced mass m/2:
-             omega^2 = 2 k_ax / m = 2 S_n A / m.
-    bending: antisymmetric spins about z (theta_j = -theta_i = theta): the contact points do not
-             move (w x r cancels), M_b on j = -k_b (theta_j - theta_i) = -2 k_b theta:
-             omega^2 = 2 k_b / I_p = 2 S_n I / I_p.
-    twist:   the same about x: omega^2 = 2 k_tw / I_p = 2 S_t J / I_p.
-    shear:   transverse y_j = -y_i = y and equal spins about z (theta_i = theta_j = theta). The
-             contact-point velocity (MODEL.md section 2, r_i = a n, r_j = -a n) is
-             v_t = (y_j' - a theta_j') - (y_i' + a theta_i') = 2 (y' - a theta'), so the spring
-             displacement is s = 2 (y - a theta), F on j = -k_sh s (y), on i +k_sh s. The moment
-             of that force about each centre (r_j x F_j = r_i x F_i = +a k_sh s about z) acts on
-             both spins: m y'' = -2 k_sh (y - a theta), I_p theta'' = +2 a k_sh (y - a theta).
-             For q = y - a theta: q'' = -2 k_sh (1/m + a^2/I_p) q, i.e.
-             omega^2 = 2 S_t A (1/m + a^2/I_p) = 7 S_t A / m at a = R (a^2/I_p = 5/(2m)).
-             The other combination, I_p theta' + a m y' (the pair's angular momentum about z),
-             is conserved; exciting with it zero (theta' = -m a y'/I_p) gives a pure mode.
-    """
-    return {
-        "axial": math.sqrt(2.0 * s_n * AREA / M),
-        "shear": math.sqrt(2.0 * s_t * AREA * (1.0 / M + a * a / I_P)),
-        "bending": math.sqrt(2.0 * s_n * BEND / I_P),
-        "twist": math.sqrt(2.0 * s_t * POLAR / I_P),
-    }
-
-
-def pair_mode_spheres(mode, scale=1.0):
-    """The antisymmetric initial velocity/spin that excites one mode alone (see pair_frequencies).
-
-    Amplitudes are tiny (relative displacement ~1e-9 m against the 2e-6 m gap): linear regime."""
-    v = np.zeros((2, 3))
-    w = np.zeros((2, 3))
-    if mode == "axial":
-        v[:, 0] = (-1e-5 * scale, 1e-5 * scale)
-    elif mode == "shear":
-        vy = 1e-5 * scale
-        v[:, 1] = (-vy, vy)
-        w[:, 2] = -M * PAIR_A * vy / I_P        # zero angular momentum: a pure shear mode
-    elif mode == "bending":
-        w[:, 2] = (-1e-3 * scale, 1e-3 * scale)
-    elif mode == "twist":
-        w[:, 0] = (-1e-3 * scale, 1e-3 * scale)
-    pos = ((-PAIR_A, 0.0, 0.0), (PAIR_A, 0.0, 0.0))
-    return [Sphere(pos[k], velocity=tuple(v[k]), angular_velocity=tuple(w[k])) for k in range(2)]
-
-
-PAIR_SIGNAL = {   # the stored load that carries each mode, and the loads that must stay zero
-    "axial": (lambda s: s.bond_fn[0], ("shear", "bending", "twist")),
-    "shear": (lambda s: s.bond_fs[0, 1], ("bending", "twist")),
-    "bending": (lambda s: s.bond_mb[0, 2], ("axial", "shear", "twist")),
-    "twist": (lambda s: s.bond_mn[0], ("axial", "shear", "bending")),
-}
-LOAD_OF = {"axial": lambda s: abs(s.bond_fn[0]), "shear": lambda s: np.linalg.norm(s.bond_fs[0]),
-           "bending": lambda s: np.linalg.norm(s.bond_mb[0]), "twist": lambda s: abs(s.bond_mn[0])}
-
-
-def pair_dt():
-    return 2.0 * math.pi / max(pair_frequencies().values()) / STEPS_PER_PERIOD
-
-
-def measure_period(sim, mode, omega):
-    """Run PERIODS_MEASURED periods step by step; period from the zero crossings of the mode's
-    stored load (linear interpolation), plus the largest |load| of every other kind."""
-    signal, _ = PAIR_SIGNAL[mode]
-    nsteps = int(math.ceil(PERIODS_MEASURED * 2.0 * math.pi / omega / sim.dt))
-    t, y = [], []
-    others = {k: 0.0 for k in LOAD_OF}
-    for _ in range(nsteps):
-        sim.run(1)
-        t.append(sim.time)
-        y.append(float(signal(sim)))
-        for k in others:
-            others[k] = max(others[k], float(LOAD_OF[k](sim)))
-    period, crossings = period_from_crossings(t, y)
-    return period, crossings, others
-
-
-@pytest.mark.parametrize("mode", ["axial", "shear", "bending", "twist"])
-def test_pair_vibration_periods(tmp_path, mode):
-    """Undamped free pair: each antisymmetric mode's period against its closed form (0.5 %).
-
-    Derivations in pair_frequencies(). With S_n = 1e10, S_t = 4e9, R = 0.01, g = 1e-4:
-    omega_axial = 38730, omega_shear = 45826 (7 S_t A/m, times 1 + 1.4e-4 for a = d/2),
-    omega_bend = 30619, omega_twist = 27386 rad/s. dt = T_shear/200, 8 periods measured
-    (16 zero crossings): discretisation and read-off errors are below 1e-4.
-
-    Wrong physics moves these far outside 0.5 %: without the w x r terms, or without the shear
-    force's moment, the shear mode becomes sqrt(2 S_t A/m) (-47 % in omega); J for I in bending
-    or J/2 for J in twist changes omega by sqrt(2) (test_pair_checks_detect_planted_errors runs
-    those mutations on the numpy replica). The mode must also stay pure: the loads of the other
-    modes stay below 1e-6 of the excited one.
-    """
-    omega = pair_frequencies()[mode]
-    system, _ = build(tmp_path, pair_mode_spheres(mode), bonds=bonds_section(), dt=pair_dt(), name=mode)
-    period, crossings, others = measure_period(system, mode, omega)
-    expected = 2.0 * math.pi / omega
-    assert abs(period / expected - 1.0) < PERIOD_TOL, (
-        f"{mode}: period {period:.6e} s vs closed form {expected:.6e} s "
-        f"({period / expected - 1.0:+.2e}, {crossings} crossings)")
-    excited = others[mode]
-    for other in PAIR_SIGNAL[mode][1]:
-        assert others[other] <= 1e-6 * excited * (1.0 if other in ("axial", "shear") else RADIUS), (
-            f"{mode} mode leaks into {other}: {others[other]:.3e} vs {excited:.3e}")
-
+# The pair's closed-form periods, its scene and the period measurement are the verification case
+# bond-pair-periods (dembond/verify/cases/bonds.py), run by test_verify_cases.py; here the
+# negative controls of that measurement.
 
 @pytest.mark.parametrize("mode, mutation", [("shear", "no_wxr"), ("shear", "no_shear_moment"),
                                             ("bending", "bending_J")])
 def test_pair_checks_detect_planted_errors(tmp_path, mode, mutation):
-    """Negative control for test_pair_vibration_periods: the same measurement on the numpy
+    """Negative control for the verification case bond-pair-periods: the same measurement on the numpy
     replica of the bond update (bond_scenes.BondReplica, checked against the engine in
     test_replica_reproduces_engine) with one known error planted must miss the closed form by
     far more than the 0.5 % tolerance.
@@ -223,134 +124,14 @@ def test_pair_checks_detect_planted_errors(tmp_path, mode, mutation):
 # 2. Cantilever of N bonds under a static tip load
 # =============================================================================================
 
-CANT_D = 2.0 * RADIUS * (1.0 + GAP)   # GAP = 1e-6: the brief's 2R (1 + 1e-6)
-STATIC_TOL = 0.005                    # the brief's 0.5 %
+# The cantilever's static tip response (closed_forms.cantilever_exact) is the verification case
+# bond-cantilever-5 / -10; here the formula against the model's springs and the damping bias.
+
 BIAS_TOL = 0.001                      # "damping must not bias statics": 0.1 %
 
 
-def cantilever_exact(n, p, load, l=CANT_D, s_n=S_N, s_t=S_T):
-    """Exact static tip response of the discrete chain of MODEL.md's springs (root clamped).
-
-    Spheres 0..N along x at spacing L, bond k joins k and k+1, tip load on sphere N. Per bond
-    (section 4): shear spring k_s = S_t A on s = w_{k+1} - w_k - a (phi_k + phi_{k+1}) (the
-    contact-point displacement, a = L/2), bending spring k_b = S_n I on phi_{k+1} - phi_k, the
-    shear force's moment a k_s s on both spheres, axial k_ax = S_n A, twist k_tw = S_t J.
-
-    Transverse force P (y) at the tip. Force balance sphere by sphere: every bond carries
-    k_s s_k = P. Moment balance: at the tip -M_{N-1} + a P = 0, at an inner sphere
-    -M_k + M_{k+1} + 2 a P = 0 with M_k = k_b (phi_{k+1} - phi_k), hence
-    M_k = P L (N - k - 1/2) (the moment at bond k's contact point). Summing,
-        phi_k = (P L / k_b) (k N - k^2/2),   tip rotation phi_N = P L N^2 / (2 S_n I),
-        w_N = N P / k_s + a sum_{k<N} (phi_k + phi_{k+1}) = N P/k_s + (L/2)(P L/k_b)(4N^3 - N)/6
-            = P L^2 (4 N^3 - N) / (12 S_n I) + N P / (S_t A),
-    which is the formula of the brief (it agrees with the springs of MODEL.md; the continuum
-    limit P (NL)^3 / (3 E I) with E = S_n L is the leading term).
-    Axial force P (x): every bond carries -P, extension N P / (S_n A).
-    Torque T about x: every bond carries M_n = -T (the moment on j balances T), twist
-    N T / (S_t J).
-    """
-    if load == "bending":
-        return {"w": p * l ** 2 * (4 * n ** 3 - n) / (12.0 * s_n * BEND) + n * p / (s_t * AREA),
-                "phi": p * l * n ** 2 / (2.0 * s_n * BEND)}
-    if load == "axial":
-        return {"u": n * p / (s_n * AREA)}
-    return {"phi": n * p / (s_t * POLAR)}
-
-
-def cantilever_load(n, load):
-    """Loads that keep the response linear: tip deflection 1e-4 L, extension 1e-7 L per bond
-    (tension: the gap opens), twist 1e-5 rad per bond."""
-    if load == "bending":
-        return 1e-4 * CANT_D / (CANT_D ** 2 * (4 * n ** 3 - n) / (12.0 * S_N * BEND) + n / (S_T * AREA))
-    if load == "axial":
-        return 1e-7 * CANT_D * S_N * AREA
-    return 1e-5 * S_T * POLAR
-
-
 def build_cantilever(tmp_path, n, load, p, particle_damping=(0.7, 0.7), bond_fraction=None):
-    """Root sphere 0 clamped (`motion: fixed`), tip sphere N in a load group; default bond
-    damping (0.7, 0.1); dt auto."""
-    vec = {"bending": f"force: [0.0, {p!r}, 0.0]", "axial": f"force: [{p!r}, 0.0, 0.0]",
-           "twist": f"torque: [{p!r}, 0.0, 0.0]"}[load]
-    spheres = [Sphere((k * CANT_D, 0.0, 0.0)) for k in range(n + 1)]
-    groups = ["{name: root, ids: [0], motion: fixed}", f"{{name: tip, ids: [{n}], load: {{{vec}}}}}"]
-    return build(tmp_path, spheres, bonds=bonds_section(damping=None), groups=groups,
-                 particle_damping=particle_damping, bond_fraction=bond_fraction, name=f"cantilever-{load}-{n}")
-
-
-CANTILEVER_STEPS = {("bending", 5): 30000, ("bending", 10): 80000, ("axial", 5): 6000, ("axial", 10): 10000,
-                    ("twist", 5): 6000, ("twist", 10): 10000}
-
-
-@pytest.mark.parametrize("n", [5, 10])
-@pytest.mark.parametrize("load", ["bending", "axial", "twist"])
-def test_cantilever_static_tip_response(tmp_path, load, n):
-    """Clamped chain of N bonds, constant tip load: static tip response vs the exact discrete
-    result of cantilever_exact() (derivation there) within 0.5 %, and every bond's internal load
-    (|F_s| = P and |M_b| = P L (N - k - 1/2); F_n = -P; M_n = -T) within 0.5 %.
-
-    Reaching the static state: the deck has the default bond damping (0.7 normal, 0.1
-    tangential) plus Cundall particle damping 0.7 (MODEL.md section 8, meant for quasi-static
-    loading); both are proportional to unbalanced loads and vanish at equilibrium, so neither
-    can shift the static answer (the bias test below checks the bond damping alone). dt auto.
-    The step counts settle the response to ~1e-9 (asserted: the last 2000 steps move the tip by
-    less than 1e-6 of its displacement).
-
-    Tip rotation: the engine carries no orientation, so the test integrates the tip's spin the way
-    the integrator drifts positions: phi += w_{n+1/2} dt with w_{n+1/2} = w_n + T_n dt/(2 I_p)
-    from the state before each step (a trapezoid on full-step spins would be off by
-    T_0 dt^2/(4 I_p), 4e-4 of the twist here).
-
-    With wrong physics the numbers move by O(1): without the shear force's moment (or without the
-    w x r terms) the spheres' rotation decouples from their translation and the chain deflects in
-    shear only, w = N P/(S_t A), 0.5 % of the exact value for N = 10 ("barely bends", MODEL.md
-    section 2); J for I halves the bending term, which is 99.5 % of w for N = 10.
-    """
-    p = cantilever_load(n, load)
-    exact = cantilever_exact(n, p, load)
-    system, _ = build_cantilever(tmp_path, n, load, p)
-    x0 = _positions(system)
-    axis = {"bending": 2, "twist": 0, "axial": None}[load]
-    nsteps = CANTILEVER_STEPS[(load, n)]
-    phi = 0.0
-    late = None
-    if axis is None:
-        system.run(nsteps - 2000)
-        late = system.pos[n].copy()
-        system.run(2000)
-    for k in range(nsteps if axis is not None else 0):
-        # the spin of the drift x += v dt of this step: w_{n+1/2} = w_n + T_n dt / (2 I_p)
-        half = system.omega[n, axis] + system.torque[n, axis] * system.inv_inertia[n] * 0.5 * system.dt
-        system.run(1)
-        phi += half * system.dt
-        if k == nsteps - 2001:
-            late = system.pos[n].copy()
-    u = system.pos[n] - x0[n]
-    moved = np.linalg.norm(system.pos[n] - late)
-    if load == "bending":
-        measured = {"w": u[1], "phi": phi}
-        settled = moved / abs(u[1])
-    elif load == "axial":
-        measured = {"u": u[0]}
-        settled = moved / abs(u[0])
-    else:
-        measured = {"phi": phi}
-        settled = abs(system.omega[n, 0]) * 2000 * system.dt / abs(phi)
-    assert settled < 1e-6, f"not static yet: the last 2000 steps moved it by {settled:.1e} of the response"
-    for key, value in exact.items():
-        assert abs(measured[key] / value - 1.0) < STATIC_TOL, (
-            f"N={n} {load}: {key} = {measured[key]:.6e}, exact {value:.6e} ({measured[key] / value - 1.0:+.2e})")
-    # internal loads of every bond
-    k = np.arange(n)
-    if load == "bending":
-        shear = np.linalg.norm(system.bond_fs, axis=1)
-        moment = np.linalg.norm(system.bond_mb, axis=1)
-        np.testing.assert_allclose(shear, p, rtol=STATIC_TOL)
-        np.testing.assert_allclose(moment, p * CANT_D * (n - k - 0.5), rtol=STATIC_TOL)
-    elif load == "axial":
-        np.testing.assert_allclose(system.bond_fn, -p, rtol=STATIC_TOL)
-    else:
-        np.testing.assert_allclose(system.bond_mn, -p, rtol=STATIC_TOL)  # moment on j balances T
+    return verify_scenes.build(cantilever_deck(n, load, p, particle_damping, bond_fraction), tmp_path)
 
 
 @pytest.mark.parametrize("n", [5, 10])
@@ -648,39 +429,8 @@ def test_pure_compression_breaks_nothing(tmp_path):
 # same dt (test_frame_criterion_discriminates, test_rigid_rotation_criterion_is_attainable);
 # the projection-only carrying fails them.
 
-FRAME_GAP = 2.0e-3
-FRAME_D = 2.0 * RADIUS * (1.0 + FRAME_GAP)
-FRAME_A = 0.5 * FRAME_D
-FRAME_AMP = 1.0e-5          # m: vibration amplitude (rotations: FRAME_AMP / R rad)
 FRAME_S_T = S_N
-FRAME_SPP = 20              # steps per period of the fastest mode
-FRAME_EVERY = 10            # steps between comparisons
-FRAME_TOL = 0.01            # the brief's 1 % of the vibration amplitude
-FRAME_REVOLUTIONS = 2.0
-ABOUT_N_KEYS = ("length", "F_n", "M_n", "|F_s|", "|M_b|", "|sym|", "|anti|")
-ACROSS_N_KEYS = ("length", "F_n", "M_n", "F_s'", "M_b'", "spin'")
 CLUSTER_KEYS = ("length", "F_n", "M_n", "|F_s|", "|M_b|", "spin'")
-
-def frame_frequencies():
-    return pair_frequencies(s_n=S_N, s_t=FRAME_S_T, a=FRAME_A)
-
-
-def pair_frame_vibration():
-    """Bond along x through the origin; all six modes of the pair at once (the antisymmetric
-    initial conditions of pair_mode_spheres, shear in y and z with zero angular momentum)."""
-    f = frame_frequencies()
-    pos = np.array([[-FRAME_A, 0.0, 0.0], [FRAME_A, 0.0, 0.0]])
-    v = np.zeros((2, 3))
-    w = np.zeros((2, 3))
-    v[:, 0] = np.array([-0.5, 0.5]) * FRAME_AMP * f["axial"]
-    for comp, share, spin_comp, sign in ((1, 0.5, 2, -1.0), (2, 0.3, 1, 1.0)):
-        vt = share * FRAME_AMP * f["shear"] / 3.5
-        v[:, comp] = (-vt, vt)
-        w[:, spin_comp] += sign * M * FRAME_A * vt / I_P
-    theta = FRAME_AMP / RADIUS
-    for comp, share, mode in ((2, 0.7, "bending"), (1, 0.4, "bending"), (0, 0.6, "twist")):
-        w[:, comp] += np.array([-1.0, 1.0]) * share * theta * f[mode]
-    return pos, v, w
 
 
 def tetrahedron(d=FRAME_D):
@@ -700,28 +450,15 @@ def tetrahedron_frame_vibration(omega_scale):
 
 
 def frame_engine(tmp_path, pos, vel, omega, dt, name):
-    spheres = [Sphere(tuple(p), velocity=tuple(v), angular_velocity=tuple(w)) for p, v, w in zip(pos, vel, omega)]
-    system, _ = build(tmp_path, spheres, bonds=bonds_section(s_t=FRAME_S_T), dt=dt, name=name)
-    return system
+    return frame_system(tmp_path, pos, vel, omega, dt, name)
 
 
-def frame_run(tmp_path, pos, vel, omega, axis, ratio, omega_min, omega_max, keys, variant=None,
-              revolutions=FRAME_REVOLUTIONS, name="frame"):
-    """Rest run vs spun run (rate = ratio x omega_min about axis), engine or replica variant."""
-    axis = np.asarray(axis, float) / np.linalg.norm(axis)
-    rate = ratio * omega_min
-    dt = 2.0 * math.pi / omega_max / FRAME_SPP
-    rest = frame_engine(tmp_path, pos, vel, omega, dt, f"{name}-rest")
-    spun_vel, spun_omega = superpose_spin(pos, vel, omega, axis, rate)
-    spun = frame_engine(tmp_path, pos, spun_vel, spun_omega, dt, f"{name}-spun")
-    pairs = list(zip(rest.bond_i, rest.bond_j))
-    if variant is not None:
-        rest, spun = BondReplica.from_system(rest, update=variant), BondReplica.from_system(spun, update=variant)
-    nsteps = int(revolutions * 2.0 * math.pi / (rate * dt)) // FRAME_EVERY * FRAME_EVERY
-    dev, done = compare_in_lockstep(FrameProbe(rest, axis, 0.0, pairs, FRAME_D),
-                                    FrameProbe(spun, axis, rate, pairs, FRAME_D),
-                                    nsteps, FRAME_EVERY, keys, FRAME_TOL)
-    return dev, done, nsteps, done * rate * dt / (2.0 * math.pi)
+def frame_run(tmp_path, pos, vel, omega, axis, ratio, omega_min, omega_max, keys, variant=None, revolutions=2.0,
+              name="frame"):
+    """The verification cases' rest-vs-spun comparison, on the engine or on a replica variant."""
+    wrap = None if variant is None else (lambda system: BondReplica.from_system(system, update=variant))
+    return _frame_run(tmp_path, pos, vel, omega, axis, ratio, omega_min, omega_max, keys, wrap=wrap,
+                      revolutions=revolutions, name=name)
 
 
 def _frame_message(dev, done, nsteps, revs):
@@ -731,33 +468,8 @@ def _frame_message(dev, done, nsteps, revs):
             f"{nsteps} steps ({revs:.2f} rev): {table}")
 
 
-def test_frame_indifference_pair_spin_about_bond(tmp_path):
-    """Bonded pair vibrating in all six modes, rest vs superposed on a rigid spin about the bond
-    axis, Omega = 1e-3 omega_min (31 rad/s), 2 revolutions (95 000 steps): every frame-invariant
-    magnitude (d, F_n, M_n, |F_s|, |M_b|, |sym|, |anti|) within 1 % of its vibration amplitude.
-    The numpy replica with the second-order update passes exactly this run at 0.40 % (M_n).
-    The engine exceeds 1 % within 0.06 revolution (2.7 % in |F_s|), growing with revolutions
-    and with dt.
-    """
-    f = frame_frequencies()
-    pos, vel, omega = pair_frame_vibration()
-    dev, done, nsteps, revs = frame_run(tmp_path, pos, vel, omega, (1.0, 0.0, 0.0), 1e-3, min(f.values()),
-                                        max(f.values()), ABOUT_N_KEYS, name="about")
-    assert max(dev.values()) <= FRAME_TOL and done == nsteps, _frame_message(dev, done, nsteps, revs)
-
-
-def test_frame_indifference_pair_spin_across_bond(tmp_path):
-    """The same vibrating pair superposed on a rigid spin about z (across the bond), Omega =
-    2e-4 omega_min, 2 revolutions (~470 000 steps): d, F_n, M_n and the co-rotating vectors F_s',
-    M_b' and every sphere's spin' within 1 % of their vibration amplitudes (physical floor
-    0.12 %; the numpy replica with the second-order update passes exactly this run at 0.36 %, in
-    F_s'). The engine's pair contracts by pi d Omega dt = 1.7e-6 m (17 % of the amplitude) per
-    revolution: it exceeds 1 % in the length within 0.06 revolution."""
-    f = frame_frequencies()
-    pos, vel, omega = pair_frame_vibration()
-    dev, done, nsteps, revs = frame_run(tmp_path, pos, vel, omega, (0.0, 0.0, 1.0), 2e-4, min(f.values()),
-                                        max(f.values()), ACROSS_N_KEYS, name="across")
-    assert max(dev.values()) <= FRAME_TOL and done == nsteps, _frame_message(dev, done, nsteps, revs)
+# The pair spinning about and across its bond are the verification cases bond-frame-about and
+# bond-frame-across (dembond/verify/cases/bonds.py, run by test_verify_cases.py).
 
 
 def tetrahedron_frequencies(tmp_path):
@@ -806,7 +518,7 @@ def test_replica_reproduces_engine(tmp_path):
 
 @pytest.mark.parametrize("variant, passes", [("midpoint", True), ("projection", False), ("first_order", False)])
 def test_frame_criterion_discriminates(tmp_path, variant, passes):
-    """The frame-indifference criterion of test_frame_indifference_pair_spin_about_bond, run on
+    """The frame-indifference criterion of the verification case bond-frame-about, run on
     the numpy replica (rest and spun run of the same variant) at a 5x faster spin (Omega = 5e-3
     omega_min) for one revolution to keep numpy's cost down:
       midpoint   (second-order objective update)            must pass: measured 0.36 % (|M_b|);
@@ -973,66 +685,8 @@ def test_bond_broken_at_step_one_is_an_unbonded_pair(tmp_path, scene):
 # 6. Energy conservation of an undamped bonded lattice
 # =============================================================================================
 
-LATTICE_GAP = 1.0e-3
-
-
-def sc_block(n=3, gap=LATTICE_GAP, seed=11, speed=0.0, spin=0.0):
-    """n x n x n simple cubic block, nearest neighbours at 2R (1 + gap) (bonded; the diagonals at
-    sqrt(2) times that are outside the contact radii), optional random velocities and spins with
-    the net momentum and angular momentum removed (no rigid drift or rotation)."""
-    d = 2.0 * RADIUS * (1.0 + gap)
-    pos = np.array([(i * d, j * d, k * d) for i in range(n) for j in range(n) for k in range(n)], float)
-    rng = np.random.default_rng(seed)
-    vel = rng.normal(0.0, speed, pos.shape) if speed else np.zeros_like(pos)
-    omega = rng.normal(0.0, spin, pos.shape) if spin else np.zeros_like(pos)
-    vel -= vel.mean(axis=0)
-    r = pos - pos.mean(axis=0)
-    momentum = M * np.cross(r, vel).sum(axis=0) + I_P * omega.sum(axis=0)
-    tensor = M * (np.sum(r * r) * np.eye(3) - r.T @ r) + pos.shape[0] * I_P * np.eye(3)
-    rate = np.linalg.solve(tensor, momentum)
-    vel -= np.cross(rate, r)
-    omega -= rate
-    return [Sphere(tuple(p), velocity=tuple(v), angular_velocity=tuple(w)) for p, v, w in zip(pos, vel, omega)]
-
-
-def energy_drift(tmp_path, dt, duration, name):
-    spheres = sc_block(speed=1e-3, spin=0.3)
-    system, _ = build(tmp_path, spheres, bonds=bonds_section(), dt=dt, name=name)
-    assert system.bond_i.shape[0] == 54
-    e0 = kinetic_energy(system) + bond_energy(system)
-    worst = 0.0
-    every = max(1, int(round(duration / dt / 4000)))
-    for _ in range(int(round(duration / dt)) // every):
-        system.run(every)
-        worst = max(worst, abs(kinetic_energy(system) + bond_energy(system) - e0))
-    gaps = np.linalg.norm(system.pos[system.bond_j] - system.pos[system.bond_i], axis=1) - 2.0 * RADIUS
-    assert np.all(system.bond_state == 0) and gaps.min() > 0.0, "a bond broke or a Hertz contact formed"
-    return worst / e0, system
-
-
-def test_undamped_lattice_conserves_energy_to_second_order(tmp_path):
-    """3x3x3 simple cubic block, 54 bonds, no damping, no friction, no contact (gap 2e-5 m against
-    displacements ~1e-8 m), random velocities and spins (net momentum and angular momentum 0).
-    Total energy = KE (translational + rotational) + bond elastic energy (MODEL.md section 9:
-    F_n^2/(2 S_n A) + |F_s|^2/(2 S_t A) + M_n^2/(2 S_t J) + |M_b|^2/(S_n J)), computed by the test
-    from the stored loads. Velocity Verlet conserves it to O(dt^2): the largest excursion
-    |E - E_0| over a fixed simulated time (4000 steps of dt = 0.1 x 2/omega_max, i.e. ~70
-    periods of the fastest mode) must drop by a factor of about 4 (accepted: 3 to 5) at dt/2, and
-    stay small (< 1 % of E_0 at dt).
-
-    A non-conservative bond law (for instance F_s not rotated consistently, or a torque that is not
-    the derivative of the energy, such as a missing shear-force moment) would add an excursion
-    that does not scale as dt^2.
-    """
-    probe, scene = build(tmp_path, sc_block(), bonds=bonds_section(), dt="auto", name="probe")
-    dt = 0.1 * scene.dt_info["bond_limit"]
-    duration = 4000 * dt
-    drift_1, _ = energy_drift(tmp_path, dt, duration, "dt")
-    drift_2, _ = energy_drift(tmp_path, 0.5 * dt, duration, "dt2")
-    ratio = drift_1 / drift_2
-    assert drift_1 < 1e-2, f"energy excursion {drift_1:.2e} of E_0 at dt"
-    assert 3.0 <= ratio <= 5.0, (
-        f"max |E - E0|/E0 = {drift_1:.3e} at dt and {drift_2:.3e} at dt/2: ratio {ratio:.2f}, expected ~4")
+# The undamped lattice's energy conservation to second order is the verification case
+# energy-order-elastic (dembond/verify/cases/convergence.py: three time steps, the run's ledger).
 
 
 # =============================================================================================
@@ -1083,7 +737,7 @@ def test_bond_time_step_bound_networks(tmp_path, scene_name):
     frequency from the numerical stiffness (6N x 6N, finite differences of the engine's loads,
     checked symmetric), 2/omega_true >= bond_limit >= (2/omega_true)/3."""
     if scene_name == "sc-block":
-        spheres, groups = sc_block(), ()
+        spheres, groups = sc_block(speed=0.0, spin=0.0), ()
     else:
         spheres = [Sphere((k * CANT_D, 0.0, 0.0)) for k in range(11)]
         groups = ("{name: root, ids: [0], motion: fixed}",)

@@ -416,7 +416,7 @@ def frame_about(rec):
 
 
 @case("bond-frame-across", title="Frame indifference: vibrating pair spinning across its bond",
-      group="Bonded particles", source="MODEL.md 5 (objectivity); rigid-body kinematics", quick=False,
+      group="Bonded particles", source="MODEL.md 5 (objectivity); rigid-body kinematics", quick=False, slow=True,
       proves="the bond update is objective to second order when the bond axis itself rotates")
 def frame_across(rec):
     """The same vibrating pair superposed on a rigid spin about z (across the bond), Omega =
