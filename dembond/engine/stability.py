@@ -26,7 +26,7 @@ MIN_STEPS_PER_CONTACT = 10
 BOND_STATE_NAMES = {BOND_TENSILE: "broken in tension", BOND_SHEAR: "broken in shear", BOND_LOST: "lost"}
 # Hertz contact duration of an elastic impact at relative normal speed v (Johnson 1985, Contact
 # Mechanics, ch. 11): t_c = 2.868 (m*^2 / (R* E*^2 v))^(1/5), 2.868 = 2.9432 (15/16)^(2/5); the
-# same closed form as tests/validation/test_chung_ooi.py (MODEL.md section 3 for m*, R*, E*).
+# same closed form as dembond/verify/closed_forms.py (MODEL.md section 3 for m*, R*, E*).
 HERTZ_DURATION = 2.868
 EXACT_DIAMETER_LIMIT = 2000  # distinct velocities up to which the largest |v_i - v_j| is exact
 

@@ -4,7 +4,7 @@ engine/stability.py takes the largest approach speed the initial state can produ
 the largest |v_i - v_j| between particles, and for each wall max_i |v_i - u_wall| plus its
 oscillation or servo speed), the smallest spheres of each material, and the Hertz contact time
     t_c = 2.868 (m*^2 / (R* E*^2 v))^(1/5)
-(Johnson 1985, Contact Mechanics, ch. 11; the closed form of tests/validation/test_chung_ooi.py,
+(Johnson 1985, Contact Mechanics, ch. 11; the closed form of dembond/verify/closed_forms.py,
 MODEL.md section 3 for m*, R*, E*: R* = R and m* = m against a plane). It warns when
 t_c / dt < 10, on stderr and in run.log, and lists the warning in run_info.json["warnings"].
 """
@@ -22,7 +22,7 @@ from dembond.engine.setup import build_system
 from dembond.engine.stability import fastest_impacts
 
 # Chung & Ooi (2011) test 1: two glass spheres, R = 0.01 m, 10 m/s each (inputs as in
-# tests/validation/test_chung_ooi.py); their Hertz contact lasts t_c = 4.034e-5 s.
+# dembond/verify/cases/chung_ooi.py); their Hertz contact lasts t_c = 4.034e-5 s.
 GLASS = dict(density=2800.0, youngs_modulus=4.8e10, poisson_ratio=0.20)
 T_C_TEST_1 = 4.034e-5
 

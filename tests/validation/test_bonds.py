@@ -74,7 +74,7 @@ from dembond.verify.cases.convergence import sc_block
 
 M = mass()
 I_P = inertia()
-AREA, POLAR, BEND = bond_section()  # A, J, I = J/2
+AREA, POLAR, BEND = bond_section(RADIUS)  # A, J, I = J/2
 
 
 @pytest.fixture(autouse=True, scope="module")
