@@ -164,8 +164,8 @@ def write_markdown(path: Path, meta, results, figures):
         lines += ["| quantity | expected | got | error | check | reference | source | pass |",
                   "|---|---|---|---|---|---|---|---|"]
         for row in r.rows:
-            lines.append(f"| {_md_escape(row.quantity)} | {_g(row.expected, 6)} | {_g(row.got, 6)} | {_error_text(row)} "
-                         f"| {row.tolerance_text()} | {row.reference} | {_md_escape(row.source)} | "
+            lines.append(f"| {_md_escape(row.quantity)} | {_g(row.expected, 6)} | {_g(row.got, 6)} | "
+                         f"{_error_text(row)} | {row.tolerance_text()} | {row.reference} | {_md_escape(row.source)} | "
                          f"{'yes' if row.passed else '**NO**'} |")
         for fig in r.figures:
             if figures and fig.name in figures:

@@ -89,3 +89,15 @@ def test_a_planted_physics_error_fails_the_rows_that_depend_on_it(tmp_path, faul
     text = (tmp_path / "verify.md").read_text()
     assert "**FAIL**" in text and "## Failed rows" in text
     assert any(r["quantity"] in text for r in failed)
+
+
+def test_report_without_matplotlib_has_the_tables_and_says_so(tmp_path, monkeypatch):
+    from dembond.verify import report
+
+    result = run_case(CASES["chung-ooi-3"], tmp_path / "work")
+    monkeypatch.setitem(sys.modules, "matplotlib", None)   # import matplotlib now raises ImportError
+    assert report.write_figures(tmp_path, [result]) is None
+    report.write_markdown(tmp_path / "verify.md", {"argv": ["dembond", "verify"]}, [result], None)
+    text = (tmp_path / "verify.md").read_text()
+    assert "figures: not drawn (matplotlib is not installed" in text and "| alumina: restitution at e = 0.2 |" in text
+    assert not (tmp_path / "figures").exists()

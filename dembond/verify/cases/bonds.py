@@ -117,6 +117,8 @@ def pair_periods(rec):
                         loads[other] / (excited * scale), 1e-6, "pure mode (decoupled by symmetry)", MODEL_IDENTITY)
         keep = t <= 2.0 * expected
         fig.add(mode, t[keep] / expected, y[keep] / np.abs(y).max(), "line")
+    phase = np.linspace(0.0, 2.0, 201)
+    fig.add("-sin(2 pi t / T), closed-form T", phase, -np.sin(2.0 * math.pi * phase), "dashed")
 
 
 # ---- cantilever --------------------------------------------------------------------------------

@@ -94,7 +94,7 @@ def energy_elastic(rec):
             rec.at_most("energy drift at dt = 0.1 x 2/omega_max", drift, 1e-2, "MODEL.md 9", ORDER)
             balance = series["energy_balance"]
             rec.figure("balance", "Undamped block: ledger balance against time (coarsest dt)", "time [ms]",
-                       "(balance - balance_0) / largest term").add(
+                       "(balance - balance_0) / largest kinetic energy").add(
                 "dembond (timeseries.csv)", series["time"] * 1e3, (balance - balance[0]) / max(
                     float(np.max(np.abs(series["kinetic_energy"]))), 1e-300), "line")
     _order_rows(rec, "energy drift", dts, errors, 2, ORDER_2, "MODEL.md 9: O(dt^2)")

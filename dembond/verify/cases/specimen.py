@@ -98,7 +98,7 @@ def ucs_deck(name, k):
 @case("ucs-scaling", title="UCS similarity: stiffness and strength x k give modulus and strength x k",
       group="Specimens", source="dimensional analysis of MODEL.md 3-6 (every force law is homogeneous in the "
       "moduli)", proves="the UCS protocol's modulus and strength scale exactly with the specimen's stiffness",
-      quick=True, slow=True)
+      quick=True)
 def ucs_scaling(rec):
     """Two UCS runs of the same packed specimen (same seed: the packing is geometric): the base
     deck and one with every Young's modulus, bond stiffness and strength times k = 4. With the
