@@ -73,7 +73,8 @@ class Row:
 
 @dataclass
 class Figure:
-    """A plot the report draws: series are dicts (label, x, y, style 'line' | 'points' | 'dashed')."""
+    """A plot the report draws: series are dicts (label, x, y, style 'line' | 'points' | 'dashed' for a
+    theory line | 'paper' for a published curve)."""
     name: str
     title: str
     xlabel: str

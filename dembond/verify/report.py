@@ -75,7 +75,8 @@ def write_json(path: Path, meta, results):
 def _plot(fig, path: Path, plt):
     figure, ax = plt.subplots(figsize=(6.0, 4.0))
     styles = {"line": dict(linestyle="-", marker=None), "dashed": dict(linestyle="--", marker=None, color="0.3"),
-              "points": dict(linestyle="none", marker="o", markersize=3.5)}
+              "points": dict(linestyle="none", marker="o", markersize=3.5),
+              "paper": dict(linestyle=":", marker="x", markersize=4.0)}
     for s in fig.series:
         x, y = s["x"], s["y"]
         if s["style"] == "points" and len(x) > 80:   # a marker per step hides the reference line

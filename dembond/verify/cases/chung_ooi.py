@@ -74,6 +74,39 @@ SLIDING_MARGIN = 0.25        # a row only where the predicted final slip is >= 2
 INCIDENCE_DEG = [5.0 * k for k in range(1, 18)]   # 5 ... 85 degrees [Kratos Chung_Ooi_class]
 
 
+# The paper's published curves, as digitised by Kratos (test_examples/basic_benchmarks/paper_data/
+# benchmark{4,5,6}_graph1.dat), rounded to 4 digits. Test 4: tangential restitution v_t'/v_t
+# against the incident angle [deg]; test 5: recoil psi_2 against psi_1 (the paper's DEM result and
+# its FEM reference); test 6: beta against 7/2 mu (1+e) v_n / V_t.
+PAPER_T4 = {
+    "alumina": [(5.168, 0.9481), (10.16, 0.6870), (14.99, 0.6244), (20.06, 0.6161), (25.05, 0.6343),
+                (30.12, 0.6837), (35.03, 0.7372), (40.02, 0.7809), (50.0, 0.8451), (59.98, 0.8929),
+                (69.96, 0.9316), (80.02, 0.9662), (85.01, 0.9827)],
+    "Al alloy": [(5.089, 0.8987), (10.0, 0.6713), (15.07, 0.6129), (20.06, 0.6087), (24.97, 0.6334),
+                 (30.04, 0.6829), (35.03, 0.7364), (40.02, 0.7801), (49.92, 0.8443), (59.98, 0.8913),
+                 (70.04, 0.9325), (80.10, 0.9662), (84.93, 0.9827)],
+}
+PAPER_T5 = {
+    "steel": [(0.0665, -0.08), (0.3323, -0.28), (0.6707, -0.4933), (1.009, -0.7467), (1.335, -1.0),
+              (1.662, -1.267), (2.0, -1.533), (2.350, -1.813), (2.991, -2.44), (3.341, -2.693), (4.006, -2.787),
+              (4.997, -2.0), (6.0, -1.013), (9.988, 3.013), (12.96, 6.013)],
+    "FEM": [(0.0060, -0.0267), (0.2719, -0.0267), (0.5861, -0.0267), (0.8761, -0.08), (1.190, -0.2133),
+            (1.553, -0.3733), (1.915, -0.6267), (2.314, -0.9467), (2.785, -1.253), (3.317, -1.52), (3.970, -1.72),
+            (4.755, -1.707), (5.758, -1.2), (7.124, 0.1333), (9.118, 2.147), (12.36, 5.427), (12.96, 6.013)],
+}
+PAPER_T6 = {
+    "Al alloy": [(0.1762, -0.8200), (0.3524, -0.6335), (0.5507, -0.4447), (0.7709, -0.2428), (0.9692, -0.0277),
+                 (1.189, 0.0974), (1.454, 0.1193), (1.740, 0.0996), (2.093, 0.0579), (2.489, 0.0052),
+                 (2.996, -0.0497), (3.634, -0.1001), (4.515, -0.1396), (5.749, -0.1748), (7.819, -0.2077),
+                 (11.89, -0.2582), (24.01, -0.3416)],
+}
+PAPER_CURVE_TOL = 0.03       # absolute, on v_t'/v_t read off a digitised figure (test 4, small angles)
+
+
+def _paper_points(fig, label, points):
+    fig.add(label, [p[0] for p in points], [p[1] for p in points], "paper")
+
+
 def _hertz_dt(m_star, r_star, e_star, v):
     return cf.hertz_impact(m_star, r_star, e_star, v)[2] / STEPS_PER_CONTACT
 
@@ -311,6 +344,11 @@ def test_4(rec):
             if deg in (15.0, 45.0, 65.0, 85.0):
                 rec.abs(f"{label}: normal restitution", v[2] / v_n, e, RESTITUTION_TOL, "input e")
                 _coulomb_row(rec, label, v_t - v[0], mu * (1.0 + e) * v_n)
+            if deg <= 30.0:
+                paper = PAPER_T4[name]
+                rec.abs(f"{label}: tangential restitution v_t'/v_t", e_t,
+                        float(np.interp(deg, [p[0] for p in paper], [p[1] for p in paper])), PAPER_CURVE_TOL,
+                        "paper's curve (digitised by Kratos)", PAPER_CURVE)
             if theory["final_slip"] >= SLIDING_MARGIN * v_t and deg in (45.0, 65.0, 85.0):
                 rec.rel(f"{label}: tangential restitution v_t'/v_t", e_t, 1.0 - theory["dv_t"] / v_t, SLIDING_TOL,
                         "rigid-body sliding: 1 - mu (1+e)/tan(theta)")
@@ -323,6 +361,8 @@ def test_4(rec):
     fig = rec.figure("tangential-restitution", "Test 4: tangential restitution against incident angle",
                      "incident angle [deg]", "v_t' / v_t")
     fig.add("rigid body (sliding; 5/7 rolling)", degs, line, "dashed")
+    for name, points in PAPER_T4.items():
+        _paper_points(fig, f"paper, {name}", points)
     for name, pts in curves.items():
         fig.add(f"dembond, {name}", [p[0] for p in pts], [p[1] for p in pts], "points")
 
@@ -360,6 +400,8 @@ def test_5(rec):
     fig = rec.figure("recoil", "Test 5: normalised recoil against normalised incident angle",
                      "psi_1 = V_t / (mu v_n)", "psi_2 = V_t' / (mu v_n')")
     fig.add("rigid body, sliding", x, line, "dashed")
+    _paper_points(fig, "paper, steel (DEM)", PAPER_T5["steel"])
+    _paper_points(fig, "paper, FEM", PAPER_T5["FEM"])
     for name, pts in curves.items():
         pts = [p for p in pts if p[0] <= 14.0]   # the paper's range
         fig.add(f"dembond, {name}", [p[0] for p in pts], [p[1] for p in pts], "points")
@@ -393,6 +435,8 @@ def _spin_impact_case(rec, test, wall, wall_radius=None):
     fig = rec.figure("beta", f"Test {test}: contact-point restitution against 7/2 mu (1+e) v_n / V_t",
                      "7/2 mu (1+e) v_n / V_t", "beta = -V_t' / V_t")
     fig.add("rigid body, sliding", xs, xs - 1.0, "dashed")
+    if test == 6:
+        _paper_points(fig, "paper, Al alloy", PAPER_T6["Al alloy"])
     for name, pts in curves.items():
         fig.add(f"dembond, {name}", [p[0] for p in pts], [p[1] for p in pts], "points")
 
