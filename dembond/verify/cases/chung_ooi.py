@@ -17,8 +17,9 @@ also exact kinematics. Tests 4, 5, 6 and 8 at large incidence (the contact point
 the whole impact): rigid-body impulse theory (closed_forms.sliding_impact), the theoretical line
 of the paper's figures; it depends only on mu, e and I = 2/5 m R^2, not on the elastic constants.
 At small incidence (stick and micro-slip, where the tangential compliance matters) the paper
-compares codes with each other and with FEM / experiment, with no closed form: there the table
-checks the Coulomb bound on the tangential impulse only, and the figures show the curves.
+compares codes with each other and with FEM / experiment, with no closed form: there test 4 is
+checked against the paper's curve (digitised by Kratos), tests 5, 6 and 8 against the Coulomb
+bound on the tangential impulse only, and the figures show the curves with the paper's points.
 
 Every impact runs at a user time step dt = t_c / STEPS_PER_CONTACT (t_c the Hertz contact time),
 about 400 velocity-Verlet steps per contact: delta_max and F_max are then within 1e-5 of the
@@ -329,8 +330,9 @@ def test_4(rec):
     Expected: normal restitution 0.98 at every angle (the normal force does not depend on the
     tangential motion); where the contact slides throughout (tan(theta) > 7/2 mu (1+e) = 0.638, with
     margin: theta >= 45 deg), the tangential restitution v_t'/v_t = 1 - mu (1+e) / tan(theta) and
-    the spin R w' = 5/2 mu (1+e) v_n (rigid-body theory, the paper's theoretical line); at every
-    angle the tangential impulse within the Coulomb bound."""
+    the spin R w' = 5/2 mu (1+e) v_n (rigid-body theory, the paper's theoretical line); at 5 ... 30
+    deg, where no closed form exists, the tangential restitution within 0.03 of the paper's curve
+    (PAPER_T4; dembond comes within 0.015); and the tangential impulse within the Coulomb bound."""
     speed, radius, e, mu = 3.9, 0.0025, 0.98, 0.092
     curves = {}
     for name, material in (("alumina", ALUMINA), ("Al alloy", AL_ALLOY)):
