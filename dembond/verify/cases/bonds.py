@@ -398,8 +398,8 @@ def _frame_rows(rec, label, dev, done, nsteps, revs):
     src = "MODEL.md 5: a superposed rigid spin leaves the vibration unchanged"
     for key, value in dev.items():
         rec.at_most(f"{label}: co-rotating deviation of {key} / amplitude", value, FRAME_TOL, src, MODEL_IDENTITY)
-    rec.abs(f"{label}: revolutions compared", revs, FRAME_REVOLUTIONS, 0.01 * FRAME_REVOLUTIONS,
-            "the whole run (stops early on failure)", MODEL_IDENTITY)
+    rec.abs(f"{label}: steps compared / steps of {revs:.2f} revolutions", done / nsteps, 1.0, 0.0,
+            "the whole run (the comparison stops early on failure)", MODEL_IDENTITY)
 
 
 @case("bond-frame-about", title="Frame indifference: vibrating pair spinning about its bond", group="Bonded particles",

@@ -13,7 +13,7 @@ import numpy as np
 from .. import closed_forms as cf
 from .. import scenes
 from ..bonded import RADIUS, bond_deck, bonds_section, inertia, mass
-from ..case import ORDER, case
+from ..case import MODEL_IDENTITY, ORDER, case
 from .chung_ooi import GLASS
 
 ORDER_2 = (math.log2(3.0), math.log2(5.0))   # error ratio 3 ... 5 per halving
@@ -90,6 +90,11 @@ def energy_elastic(rec):
         run_dir, _ = scenes.run(deck, rec.work_dir)
         drift, series = ledger_drift(run_dir)
         errors.append(drift)
+        # the scene must stay what it claims: every bond intact, no Hertz contact
+        rec.abs(f"bonds intact at the end, dt/{2 ** k}", series["bonds_intact"][-1], 54, 0, "3 x 3 x 3 block",
+                MODEL_IDENTITY)
+        rec.at_most(f"largest contact energy, dt/{2 ** k} [J]", float(np.max(series["contact_energy"])), 0.0,
+                    "gaps stay open", MODEL_IDENTITY)
         if k == 0:
             rec.at_most("energy drift at dt = 0.1 x 2/omega_max", drift, 1e-2, "MODEL.md 9", ORDER)
             balance = series["energy_balance"]
