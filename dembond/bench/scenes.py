@@ -34,6 +34,8 @@ class BenchScene:
 
 
 SCENES = [
+    # The README's first run: what its compile costs (`dembond bench two-sphere --cold`).
+    BenchScene("two-sphere-impact", "../two_sphere_impact.yaml", 0, 200, None, 0),
     BenchScene("free-flight-10k", "s3_free_flight_10k.yaml", 100, 10000, "s3", 10000),
     BenchScene("settle-10k", "s1_settle_10k.yaml", 1500, 2500, "s1", 10000),
     BenchScene("settle-40k", "s1_settle_40k.yaml", 1500, 2500, "s1", 40000),

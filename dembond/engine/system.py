@@ -217,8 +217,9 @@ class System:
                             self.wall_moment, self.wall_work, np.ones((n, nw), np.bool_))
         self._work = Work(blocks, np.zeros(nb), np.zeros((nb, nw, 3)), np.zeros((nb, nw, 3)),
                           np.array([0, -1, -1], np.int64), self.kernel_flags)
-        place_walls(self.time, self.dt, self._walls)
-        near_walls(self.x_ref, self.radius, self.skin, bool(self.kernel_flags[FLAG_EVERY_WALL]), self._walls)
+        if nw:
+            place_walls(self.time, self.dt, self._walls)
+            near_walls(self.x_ref, self.radius, self.skin, bool(self.kernel_flags[FLAG_EVERY_WALL]), self._walls)
 
     def adopt_bonds(self):
         """After new bonds replaced the bond arrays: their pairs' contact springs move from the
@@ -256,11 +257,13 @@ class System:
         return self._walls.pos
 
     def _advance(self, nsteps, mid_step):
-        # Without bonds (none yet, or a deck without any) the kernels get None instead of the bond
-        # bundle: numba then compiles them without the bond passes (a third of the compile time).
+        # Without bonds (none yet, or a deck without any) or walls the kernels get None instead of
+        # their bundle: numba then compiles them without the bond passes or the wall contacts (a
+        # first run of a small scene compiles in half the time).
         bonds = self._bonds if self.bond_i.shape[0] else None
+        walls = self._walls if self.wall_kind.shape[0] else None
         return advance(nsteps, mid_step, self.step, self.dt, 0.5 * self.skin, self.gravity, self.damp_t,
-                       self.damp_r, self._particles, self._pairs, bonds, self._walls, self._work)
+                       self.damp_r, self._particles, self._pairs, bonds, walls, self._work)
 
     def run(self, nsteps):
         """Advance exactly nsteps whole steps, rebuilding the list whenever the skin is used up."""

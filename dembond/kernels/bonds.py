@@ -305,12 +305,8 @@ def bond_loads(dt, step, update, contacts, breakage, rolling, P, B, bond_state, 
             for k in range(width):
                 if S[X_INTACT, k] == 0.0 or not abs(S[Y_PHI, k]) < SERIES_LIMIT:
                     _carry_trig(k, S)
-            if rolling:  # two copies of the loop, each with rolling a literal (contacts.py contact_math)
-                for k in range(BLOCK):
-                    _bonded_pair_math(k, S, dt, True)
-            else:
-                for k in range(BLOCK):
-                    _bonded_pair_math(k, S, dt, False)
+            for k in range(BLOCK):
+                _bonded_pair_math(k, S, dt, rolling)
             for k in range(BLOCK):
                 _decide(k, S, contacts, breakage, law)
             for k in range(width):

@@ -49,10 +49,10 @@ def contact_math(nv, delta, ri, rj, vi, vj, wi, wj, inv_mi, inv_mj, e_star, g_st
     block of pairs vectorises (kernels/bonds.py). nv is the unit normal from i to j, s the contact
     spring last stored with normal n_old, phi = (w_i + w_j)/2 . n dt its carry angle with cos_phi
     and sin_phi (used with friction only). rolling False: no pair has rolling friction, and the
-    rolling torques are left out (a literal: a block's loop then has no root nor division for them;
-    adding the zero they would be keeps the same bits). Returns the force on j (on i: minus it), the torques on
-    i and j, the work the non-Hertzian part of the loads (normal damping, tangential force,
-    rolling resistance) takes out of the pair this step (MODEL.md 2, 3 and 9), and the new spring."""
+    rolling torques are left out (adding the zero they would be keeps the same bits). Returns the
+    force on j (on i: minus it), the torques on i and j, the work the non-Hertzian part of the
+    loads (normal damping, tangential force, rolling resistance) takes out of the pair this step
+    (MODEL.md 2, 3 and 9), and the new spring."""
     a_i = ri - 0.5 * delta
     a_j = rj - 0.5 * delta
     # contact-point velocities: r_i = a_i n, r_j = -a_j n (MODEL.md section 2)
@@ -300,12 +300,8 @@ def pair_loads(pos, vel, omega, radius, inv_mass, mat, row_start, nbr, chunk_par
             for k in range(width):
                 if S[X_MU_S, k] == 0.0 or not abs(S[Y_PHI, k]) < SERIES_LIMIT:
                     _contact_trig(k, S)
-            if rolling:  # two copies of the loop, each with rolling a literal (contact_math)
-                for k in range(BLOCK):
-                    _block_contact(k, S, dt, True)
-            else:
-                for k in range(BLOCK):
-                    _block_contact(k, S, dt, False)
+            for k in range(BLOCK):
+                _block_contact(k, S, dt, rolling)
             for k in range(width):
                 q = col_p[k]
                 ci = col_i[k]

@@ -114,8 +114,21 @@ def build_half_list(pos, radius, skin):
     cell_start, members = bin_particles(pos, lo, cell, dims)
     row_start, nbr = half_rows(pos, radius, skin, lo, cell, dims, cell_start, members)
     for i in prange(n):
-        nbr[row_start[i]:row_start[i + 1]].sort()
+        _sort_row(nbr, row_start[i], row_start[i + 1])
     return row_start, nbr
+
+
+@njit(cache=True, inline="always")
+def _sort_row(nbr, first, end):
+    """Insertion sort of one row: rows hold a few dozen neighbours at most, and numba's quicksort
+    would cost seconds of compile time on every first run."""
+    for a in range(first + 1, end):
+        value = nbr[a]
+        b = a - 1
+        while b >= first and nbr[b] > value:
+            nbr[b + 1] = nbr[b]
+            b -= 1
+        nbr[b + 1] = value
 
 
 # Summing chunks: the pairs or bonds of a chunk whose j lies beyond it pay a per-item store and a

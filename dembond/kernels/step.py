@@ -244,14 +244,16 @@ def gather_loads(dt, gravity, kick, finish, drift_next, half_skin, damp_t, damp_
     bonded = b_sum_f.shape[0] != 0
     damped = bonded and not finish
     gravity_on = K.flags[FLAG_GRAVITY] != 0
-    w_kind, w_pos, w_normal, w_radius, w_length, w_vel = W.kind, W.pos, W.normal, W.radius, W.length, W.vel
-    w_table, w_hist, w_hist_normal, w_near = W.table, W.hist, W.hist_normal, W.near
+    nw = 0
+    if W is not None:  # W None (no walls): the wall contacts below are not even compiled
+        w_kind, w_pos, w_normal, w_radius, w_length, w_vel = W.kind, W.pos, W.normal, W.radius, W.length, W.vel
+        w_table, w_hist, w_hist_normal, w_near = W.table, W.hist, W.hist_normal, W.near
+        nw = w_kind.shape[0]
     blocks, blk_wf, blk_wm, diag = K.blocks, K.blk_wf, K.blk_wm, K.diag
     blk_max = K.blk_max  # on its own: unpacked with the four above, numba lost the writes to it
     inv_inertia, drive_vel, x_ref = P.inv_inertia, P.drive_vel, P.x_ref
     spin = K.flags[FLAG_SPIN] != 0
     ledger = kick
-    nw = w_kind.shape[0]
     for b in prange(blocks.shape[0] - 1):
         disp2_max = 0.0
         for w in range(nw):
@@ -278,23 +280,24 @@ def gather_loads(dt, gravity, kick, finish, drift_next, half_skin, damp_t, damp_
             tz += ex[5] + btz
             if ledger:
                 energy[i, ENERGY_CONTACT] += 0.5 * taken  # each pair's work is shared by its two bodies
-            for w in range(nw):
-                if not w_near[i, w]:
-                    continue
-                f, t, fw, mw, work = wall_contact(i, w, pos, vel, omega, radius, inv_mass, mat, w_kind, w_pos,
-                                                  w_normal, w_radius, w_length, w_vel, w_table, w_hist,
-                                                  w_hist_normal, dt, diag)
-                if ledger:
-                    energy[i, ENERGY_CONTACT] += work
-                fx += f[0]
-                fy += f[1]
-                fz += f[2]
-                tx += t[0]
-                ty += t[1]
-                tz += t[2]
-                for d in range(3):
-                    blk_wf[b, w, d] += fw[d]
-                    blk_wm[b, w, d] += mw[d]
+            if W is not None:
+                for w in range(nw):
+                    if not w_near[i, w]:
+                        continue
+                    f, t, fw, mw, work = wall_contact(i, w, pos, vel, omega, radius, inv_mass, mat, w_kind, w_pos,
+                                                      w_normal, w_radius, w_length, w_vel, w_table, w_hist,
+                                                      w_hist_normal, dt, diag)
+                    if ledger:
+                        energy[i, ENERGY_CONTACT] += work
+                    fx += f[0]
+                    fy += f[1]
+                    fz += f[2]
+                    tx += t[0]
+                    ty += t[1]
+                    tz += t[2]
+                    for d in range(3):
+                        blk_wf[b, w, d] += fw[d]
+                        blk_wm[b, w, d] += mw[d]
             if gravity_on and not driven[i]:
                 fx += mass[i] * gravity[0]
                 fy += mass[i] * gravity[1]
@@ -389,11 +392,13 @@ def _loads(dt, step, gravity, damp_t, damp_r, half_skin, kick, drift_next, P, C,
                        K.flags[FLAG_ROLLING] != 0, P, B, B.state, C.table, K.diag)
             bond_damped = B.damping[0] != 0.0 or B.damping[1] != 0.0
     gather_loads(dt, gravity, kick, not bond_damped, drift_next, half_skin, damp_t, damp_r, P, C, B, W, K)
-    _sum_blocks(K.blk_wf, W.force)
-    _sum_blocks(K.blk_wm, W.moment)
-    if kick:  # a moving wall does work -F_wall . v_wall on the particles
-        for w in range(W.force.shape[0]):
-            W.work[w] -= dt * (W.force[w, 0] * W.vel[w, 0] + W.force[w, 1] * W.vel[w, 1] + W.force[w, 2] * W.vel[w, 2])
+    if W is not None:
+        _sum_blocks(K.blk_wf, W.force)
+        _sum_blocks(K.blk_wm, W.moment)
+        if kick:  # a moving wall does work -F_wall . v_wall on the particles
+            for w in range(W.force.shape[0]):
+                W.work[w] -= dt * (W.force[w, 0] * W.vel[w, 0] + W.force[w, 1] * W.vel[w, 1]
+                                   + W.force[w, 2] * W.vel[w, 2])
     if B is not None:
         if bond_damped:
             bond_damping(P.omega, B, B.damping[0], B.damping[1])
@@ -413,7 +418,8 @@ def advance(nsteps, mid_step, step, dt, half_skin, gravity, damp_t, damp_r, P, C
     done = 0
     if not mid_step:
         step[0] += 1
-        _move_walls(step[0], dt, W)
+        if W is not None:
+            _move_walls(step[0], dt, W)
         kick_drift(dt, half_skin, P, K)
         status = _status(half_skin, K)
         if status != STATUS_OK:
@@ -427,7 +433,8 @@ def advance(nsteps, mid_step, step, dt, half_skin, gravity, damp_t, damp_r, P, C
         if not drift_next:
             return done, STATUS_OK
         step[0] += 1
-        _move_walls(step[0], dt, W)
+        if W is not None:
+            _move_walls(step[0], dt, W)
         status = _status(half_skin, K)
         if status != STATUS_OK:
             return done, status

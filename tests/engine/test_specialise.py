@@ -263,10 +263,10 @@ def test_a_deck_with_rolling_friction_gets_its_rolling_torques(tmp_path):
 
 
 @pytest.mark.parametrize("text, steps", [(CRUSHED_PACK, 300), (FRICTIONAL_BED, 3000)], ids=["pack", "bed"])
-def test_a_scene_without_bonds_skips_the_bond_passes_without_changing_a_bit(tmp_path, text, steps):
-    """Without bonds the step kernels get None for the bond bundle (engine/system.py _advance), so
-    numba compiles them without the bond passes; given the empty bundle instead (the general path)
-    they give the same bits."""
+def test_a_scene_without_bonds_or_walls_skips_their_passes_without_changing_a_bit(tmp_path, text, steps):
+    """Without bonds (both scenes) or walls (the packing) the step kernels get None for that bundle
+    (engine/system.py _advance), so numba compiles them without the bond passes or the wall
+    contacts; given the empty bundles instead (the general path) they give the same bits."""
     from dembond.kernels.step import advance
 
     pruned = _system(tmp_path, text)
