@@ -84,36 +84,39 @@ def run(deck_path, overwrite, quiet, threads):
     from .deck import DeckError, resolved_yaml
     from .engine.run import start_run
     from .io.provenance import make_provenance
-    from .io.rundir import RunDirExistsError, prepare_run_dir
+    from .io.rundir import prepare_run_dir
 
     deck = _load(deck_path)
     deck_text = Path(deck_path).read_text(encoding="utf-8")
     resolved_text = resolved_yaml(deck)
-    try:
-        run_dir = prepare_run_dir(deck.output.dir, deck_text, resolved_text,
-                                  make_provenance(deck_text, deck.seed, sys.argv), overwrite)
-    except RunDirExistsError as err:
-        _fail(f"error: {err}", EXIT_INVALID)
-    _simulate(lambda: start_run(deck, deck_text, resolved_text, run_dir, quiet=quiet, threads=threads), DeckError)
+
+    def prepare():  # once the directory's lock is held (engine/run.py start_run)
+        prepare_run_dir(deck.output.dir, deck_text, resolved_text, make_provenance(deck_text, deck.seed, sys.argv),
+                        overwrite)
+
+    _simulate(lambda: start_run(deck, deck_text, resolved_text, deck.output.dir, quiet=quiet, threads=threads,
+                                prepare=prepare), DeckError)
 
 
 @main.command()
 @click.argument("checkpoint", type=click.Path(dir_okay=False))
 @click.option("--until", type=float, default=None, help="Run to this simulated time [s] instead of time.end.")
+@click.option("--previous", is_flag=True,
+              help="Resume from the checkpoint before CHECKPOINT (checkpoint.prev.h5), for a damaged CHECKPOINT; "
+                   "the outputs are cut back to its step.")
 @click.option("--quiet", "-q", is_flag=True, help="No progress on the terminal (run.log still gets it).")
 @click.option("--threads", type=click.IntRange(min=1), default=None,
               help="Threads to use (default: all cores for large scenes, one for small ones).")
-def resume(checkpoint, until, quiet, threads):
+def resume(checkpoint, until, previous, quiet, threads):
     """Continue a run from its CHECKPOINT (runs/<name>/checkpoint.h5)."""
-    from .engine.run import resume_run
+    from .engine.run import AlreadyFinished, ResumeError, resume_run
     from .io.checkpoint import CheckpointError
 
-    if until is not None and until <= 0:
-        _fail(f"error: --until must be a positive time, got {until}", EXIT_INVALID)
     try:
-        _simulate(lambda: resume_run(checkpoint, until=until, quiet=quiet, threads=threads), CheckpointError)
-    except CheckpointError as err:
-        _fail(f"error: {err}", EXIT_INVALID)
+        _simulate(lambda: resume_run(checkpoint, until=until, quiet=quiet, threads=threads, previous=previous),
+                  (CheckpointError, ResumeError))
+    except AlreadyFinished as done:
+        click.echo(str(done))
 
 
 @main.command()
@@ -262,15 +265,23 @@ def _simulate(start, invalid_error):
     """Run start(); map the engine's outcomes onto exit codes with a message and no traceback."""
     from .engine.run import Interrupted, format_summary_table
     from .engine.system import UnstableError
+    from .io.lock import RunLockedError
+    from .io.rundir import RunDirExistsError
 
     try:
         summary = start()
     except invalid_error as err:
         _fail(err.format() if hasattr(err, "format") else f"error: {err}", EXIT_INVALID)
+    except (RunLockedError, RunDirExistsError) as err:
+        _fail(f"error: {err}", EXIT_INVALID)
     except UnstableError:
         sys.exit(EXIT_UNSTABLE)  # the engine already printed where and what to change
     except Interrupted:
-        sys.exit(EXIT_ERROR)
+        sys.exit(EXIT_ERROR)  # the engine already printed why and how to continue
+    except OSError as err:  # before the run could start: the run directory cannot be made or written
+        from .engine.run import describe_os_error
+
+        _fail(f"error: cannot write the run directory: {describe_os_error(err)}", EXIT_ERROR)
     click.echo(format_summary_table(summary))
 
 

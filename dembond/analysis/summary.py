@@ -65,6 +65,13 @@ def summarize_run(run_dir: str | os.PathLike) -> dict:
     for required in ("run_info.json", "timeseries.csv"):
         if not (run_dir / required).is_file():
             raise SummaryError(f"{run_dir} is not a dembond run directory (no {required})")
+    try:
+        return _summarize(run_dir)
+    except (OSError, ValueError, yaml.YAMLError) as err:
+        raise SummaryError(f"cannot summarize {run_dir}: {err}") from None
+
+
+def _summarize(run_dir: Path) -> dict:
     info = _load_json(run_dir / "run_info.json")
     provenance = _load_json(run_dir / "provenance.json")
     resolved = _load_yaml(run_dir / "resolved.yaml")

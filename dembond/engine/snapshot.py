@@ -21,9 +21,10 @@ def save_checkpoint(path, system, scene, attrs):
     write_checkpoint(path, arrays, meta)
 
 
-def load_checkpoint(path):
-    """Return (system, scene, attrs) exactly as they were saved."""
-    arrays, attrs = read_checkpoint(path)
+def load_checkpoint(path, notes=None):
+    """Return (system, scene, attrs) exactly as they were saved (io.checkpoint.read_checkpoint
+    verifies the checksums; `notes` collects its warnings)."""
+    arrays, attrs = read_checkpoint(path, notes)
     system_arrays = {k.split("/", 1)[1]: v for k, v in arrays.items() if k.startswith("system/")}
     system = System.from_state(system_arrays, json.loads(attrs.pop("system_scalars")))
     names = json.loads(attrs.pop("scene_names"))

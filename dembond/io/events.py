@@ -7,7 +7,7 @@ from typing import Sequence
 
 import numpy as np
 
-from dembond.io.timeseries import StepCsvWriter, read_csv_columns
+from dembond.io.timeseries import StepCsvWriter, numeric_column, read_csv_columns
 
 EVENT_COLUMNS = ["time", "step", "bond", "i", "j", "mode", "x", "y", "z", "sigma", "tau"]
 EVENT_MODES = ("tensile", "shear", "lost")
@@ -36,5 +36,5 @@ def read_events(path: str | os.PathLike) -> dict[str, np.ndarray]:
         if name == "mode":
             out[name] = np.array(fields, dtype=str)
         else:
-            out[name] = np.array(fields, dtype=np.int64 if name in _INTEGER_COLUMNS else np.float64)
+            out[name] = numeric_column(path, name, fields, np.int64 if name in _INTEGER_COLUMNS else np.float64)
     return out

@@ -78,7 +78,10 @@ class ResultsWriter:
 
     def __init__(self, path: str | os.PathLike, *, ids: np.ndarray, radius: np.ndarray,
                  observables: Sequence[str], bond_i: np.ndarray | None = None,
-                 bond_j: np.ndarray | None = None, resume_step: int | None = None):
+                 bond_j: np.ndarray | None = None, resume_step: int | None = None,
+                 frame_resume_step: int | None = None):
+        """resume_step: keep the observables up to this step; frame_resume_step (default the same):
+        keep the frames up to this one."""
         self.path = Path(path)
         self.xdmf_path = self.path.with_suffix(".xdmf")
         self.n_particles = len(radius)
@@ -92,7 +95,7 @@ class ResultsWriter:
         if resume_step is None:
             self._create(np.asarray(ids), np.asarray(radius), bond_i, bond_j)
         else:
-            self._resume(resume_step)
+            self._resume(resume_step, resume_step if frame_resume_step is None else frame_resume_step)
         self._write_xdmf()
 
     def _create(self, ids, radius, bond_i, bond_j) -> None:
@@ -116,16 +119,27 @@ class ResultsWriter:
         for column in self.observables:
             _require_series(f, f"observables/{column}", (), np.float64)
 
-    def _resume(self, resume_step: int) -> None:
+    def _resume(self, resume_step: int, frame_resume_step: int) -> None:
         if not self.path.is_file():
-            raise FileNotFoundError(f"cannot resume: {self.path} is missing")
-        with h5py.File(self.path, "a") as f:
+            raise ValueError(f"{self.path} is missing")
+        try:
+            f = h5py.File(self.path, "a")
+        except OSError as err:
+            if getattr(err, "errno", None) is not None:
+                raise
+            raise ValueError(f"{self.path} is not a readable HDF5 file ({err})") from None
+        with f:
+            if f"{PARTICLES}/radius" not in f:
+                raise ValueError(f"{self.path} holds no {PARTICLES}/radius: not the results of this run")
             stored = f[f"{PARTICLES}/radius"].shape[0]
             if stored != self.n_particles:
                 raise ValueError(f"cannot resume {self.path}: it holds {stored} particles, "
                                  f"the run has {self.n_particles}")
+            if not self.has_bonds:  # bonds formed after the checkpoint resumed from: they form again
+                if "bonds" in f:
+                    del f["bonds"]
             for group in _series_groups(f):
-                _truncate(f[group], resume_step)
+                _truncate(f[group], resume_step if group.startswith("observables/") else frame_resume_step)
             self._require_layout(f)
 
     def add_bonds(self, bond_i: np.ndarray, bond_j: np.ndarray) -> None:

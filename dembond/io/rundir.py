@@ -1,4 +1,7 @@
-"""The run directory: refuse to clobber a previous run unless asked, then write the deck records."""
+"""The run directory: refuse to clobber a previous run unless asked, then write the deck records.
+
+Called with the directory's lock held (io/lock.py, engine/run.py start_run), so the check for an
+earlier run and the removal of its outputs cannot race another writer."""
 
 from __future__ import annotations
 
@@ -10,10 +13,10 @@ from dembond.io.atomic import atomic_write_text
 
 # Every file a dembond run writes; --overwrite removes exactly these and never anything else.
 RUN_OUTPUTS = ("deck.yaml", "resolved.yaml", "provenance.json", "run_info.json", "checkpoint.h5",
-               "results.h5", "results.xdmf", "timeseries.csv", "bonds_broken.csv",
+               "checkpoint.prev.h5", "results.h5", "results.xdmf", "timeseries.csv", "bonds_broken.csv",
                "summary.json", "summary.csv")
 # Their presence means the directory holds a run someone may want to resume.
-_RUN_MARKERS = ("deck.yaml", "checkpoint.h5", "results.h5", "timeseries.csv")
+_RUN_MARKERS = ("deck.yaml", "checkpoint.h5", "checkpoint.prev.h5", "results.h5", "timeseries.csv")
 
 
 class RunDirExistsError(Exception):

@@ -56,8 +56,20 @@ class StepCsvWriter:
             found = lines[0] if lines else "(empty file)"
             raise ValueError(f"cannot resume {self.path}: its header {found!r} "
                              f"differs from the expected {header!r}")
-        kept = [line for line in lines[1:]
-                if line and float(line.split(",")[self._step_index]) <= resume_step]
+        kept = []
+        for number, line in enumerate(lines[1:], start=2):
+            if not line:
+                continue
+            fields = line.split(",")
+            try:
+                step = int(fields[self._step_index])
+                if len(fields) != len(self.columns):
+                    raise ValueError
+            except (ValueError, IndexError):
+                raise ValueError(f"{self.path}:{number}: not a row of {len(self.columns)} values with an integer "
+                                 f"step: {line[:60]!r}") from None
+            if step <= resume_step:
+                kept.append(line)
         with atomic_path(self.path) as tmp:
             with open(tmp, "w", encoding="utf-8") as f:
                 f.write("\n".join([header, *kept]) + "\n")
@@ -104,13 +116,34 @@ def read_csv_columns(path: str | os.PathLike) -> dict[str, list[str]]:
     if not lines:
         raise ValueError(f"{path} is empty (no header)")
     names = lines[0].split(",")
-    rows = [line.split(",") for line in lines[1:] if line]
+    rows = []
+    for number, line in enumerate(lines[1:], start=2):
+        if line:
+            row = line.split(",")
+            if len(row) != len(names):
+                raise ValueError(f"{path}:{number}: {len(row)} values for {len(names)} columns")
+            rows.append(row)
     return {name: [row[k] for row in rows] for k, name in enumerate(names)}
+
+
+def numeric_column(path, name: str, fields: list[str], dtype) -> np.ndarray:
+    """A column's text fields as an array; a field that is no number is named by file and line."""
+    try:
+        return np.array(fields, dtype=dtype)
+    except ValueError:
+        for number, text in enumerate(fields, start=2):
+            try:
+                dtype(text)
+            except ValueError:
+                raise ValueError(f"{path}:{number}: column {name}: {text[:40]!r} is not a number") from None
+        raise
 
 
 def read_timeseries(path: str | os.PathLike) -> dict[str, np.ndarray]:
     """Column name -> float64 array (`step` as int64)."""
     columns = read_csv_columns(path)
-    out = {name: np.array(fields, dtype=np.float64) for name, fields in columns.items()}
-    out["step"] = out["step"].astype(np.int64)
+    if "step" not in columns:
+        raise ValueError(f"{path}: no step column")
+    out = {name: numeric_column(path, name, fields, np.float64) for name, fields in columns.items()}
+    out["step"] = numeric_column(path, "step", columns["step"], np.int64)
     return out
