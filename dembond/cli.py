@@ -39,10 +39,15 @@ def main():
 @main.command()
 @click.argument("deck_path", metavar="DECK", type=click.Path(dir_okay=False))
 def validate(deck_path):
-    """Check DECK and print it with every default filled in."""
-    from .deck import resolved_yaml
+    """Check DECK (and the particle files it reads) and print it with every default filled in."""
+    from .deck import DeckError, resolved_yaml
+    from .engine.particles import check_particle_files
 
     deck = _load(deck_path)
+    try:
+        check_particle_files(deck)
+    except DeckError as err:
+        _fail(err.format(), EXIT_INVALID)
     click.echo(resolved_yaml(deck), nl=False)
 
 

@@ -13,10 +13,61 @@ from pydantic import ValidationError
 
 from .errors import DeckError, Issue, KeyPath, MarkTable
 from .models import Deck, cross_check, did_you_mean, unsupported_features
+from .sanity import input_checks
+
+
+# Input limits (docs/runs.md): far beyond any real deck, small enough that a hostile or broken file
+# is refused in well under a second of parsing instead of exhausting memory. Larger particle sets
+# belong in a particle file (particles[].file: CSV or HDF5).
+MAX_DECK_BYTES = 2 * 1024 * 1024
+MAX_DEPTH = 64  # nesting of mappings and lists; a real deck nests about 8 deep
+MAX_NODES = 1_000_000  # values after alias expansion ("billion laughs" decks expand exponentially)
+
+
+class _LimitError(Exception):
+    def __init__(self, message: str, mark):
+        super().__init__(message)
+        self.message, self.mark = message, mark
 
 
 class _DeckYamlLoader(yaml.SafeLoader):
-    """SafeLoader that also reads YAML 1.2 floats such as 1.0e11 and 1e-5 (PyYAML wants 1.0e+11)."""
+    """SafeLoader that also reads YAML 1.2 floats such as 1.0e11 and 1e-5 (PyYAML wants 1.0e+11),
+    and refuses nesting beyond MAX_DEPTH and alias expansion beyond MAX_NODES while composing."""
+
+    def __init__(self, stream):
+        super().__init__(stream)
+        self._depth = 0
+        self._sizes: dict[int, int] = {}  # id(node) -> values in it once its aliases are expanded
+
+    def compose_node(self, parent, index):
+        event = self.peek_event()
+        self._depth += 1
+        try:
+            if self._depth > MAX_DEPTH:
+                raise _LimitError(f"nested more than {MAX_DEPTH} levels deep", event.start_mark)
+            node = super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
+        if id(node) not in self._sizes:  # an alias is its anchor's node, already counted
+            if isinstance(node, yaml.MappingNode):
+                children = [n for pair in node.value for n in pair]
+            else:
+                children = node.value if isinstance(node, yaml.SequenceNode) else []
+            size = 1 + sum(self._sizes.get(id(child), 1) for child in children)
+            if size > MAX_NODES:
+                raise _LimitError(f"holds more than {MAX_NODES:,} values once its aliases (*name) are expanded",
+                                  node.start_mark)
+            self._sizes[id(node)] = size
+        return node
+
+    def construct_object(self, node, deep=False):
+        try:
+            return super().construct_object(node, deep)
+        except (ValueError, TypeError, OverflowError) as err:
+            # a value PyYAML recognises but Python cannot build: an integer of more digits than
+            # sys.get_int_max_str_digits, a timestamp of month 13
+            raise yaml.constructor.ConstructorError(None, None, f"cannot read this value: {err}",
+                                                    node.start_mark) from None
 
 
 _FLOAT = re.compile(r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
@@ -53,14 +104,23 @@ def _record_marks(loader, node, path: KeyPath, marks: dict, issues: list) -> Non
 
 
 def _parse(text: str, file: str) -> tuple[Any, MarkTable]:
-    loader = _DeckYamlLoader(text)
+    loader = None
     try:
+        loader = _DeckYamlLoader(text)
         node = loader.get_single_node()
         data = loader.construct_document(node) if node is not None else None
         table = MarkTable(file, {(): _line_col(node)} if node is not None else {})
         duplicates: list = []
         if node is not None:
             _record_marks(loader, node, (), table.marks, duplicates)
+    except _LimitError as err:
+        raise DeckError([Issue(file, err.mark.line + 1, err.mark.column + 1, (), f"invalid deck: {err.message}")]
+                        ) from None
+    except yaml.reader.ReaderError as err:  # a character YAML does not allow (control characters)
+        line, col = _position(text, err.position)
+        code = err.character if isinstance(err.character, int) else ord(err.character)
+        raise DeckError([Issue(file, line, col, (), f"invalid YAML: the control character U+{code:04X} "
+                                                    f"is not allowed in a deck")]) from None
     except yaml.MarkedYAMLError as err:
         mark = err.problem_mark or err.context_mark
         line, col = (mark.line + 1, mark.column + 1) if mark else (None, None)
@@ -70,7 +130,8 @@ def _parse(text: str, file: str) -> tuple[Any, MarkTable]:
         message = f"invalid YAML: {err.problem or err.context}{started}"
         raise DeckError([Issue(file, line, col, (), message)]) from None
     finally:
-        loader.dispose()
+        if loader is not None:
+            loader.dispose()
     if duplicates:
         raise DeckError([table.issue(path, message) for path, message in duplicates])
     return data, table
@@ -165,16 +226,42 @@ def _by_position(issues: list[Issue]) -> list[Issue]:
 
 # ---- public API --------------------------------------------------------------------------------
 
+def _position(text: str, offset: int) -> tuple[int, int]:
+    """1-based line and column of a character offset."""
+    line_start = text.rfind("\n", 0, offset) + 1
+    return text.count("\n", 0, offset) + 1, offset - line_start + 1
+
+
+def read_deck_text(path) -> str:
+    """The deck file's text; DeckError (file:line) for a file too big, not UTF-8 or holding NUL."""
+    file, path = str(path), Path(path)
+    try:
+        size = path.stat().st_size
+        if size > MAX_DECK_BYTES:
+            raise DeckError([Issue(file, None, None, (), f"the deck is {size:,} bytes, over the limit of "
+                                                         f"{MAX_DECK_BYTES:,}: put large particle sets in a "
+                                                         f"particle file (particles[].file, CSV or HDF5)")])
+        data = path.read_bytes()
+    except FileNotFoundError:
+        raise DeckError([Issue(file, None, None, (), "deck file not found")]) from None
+    except OSError as err:
+        raise DeckError([Issue(file, None, None, (), f"cannot read deck file: {err.strerror or err}")]) from None
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as err:
+        line, col = data.count(b"\n", 0, err.start) + 1, err.start - data.rfind(b"\n", 0, err.start)
+        raise DeckError([Issue(file, line, col, (), f"not UTF-8 text: byte 0x{data[err.start]:02x} cannot be "
+                                                    f"decoded (save the deck as UTF-8)")]) from None
+    if "\x00" in text:
+        line, col = _position(text, text.index("\x00"))
+        raise DeckError([Issue(file, line, col, (), "a NUL byte: a deck is text, is this a binary file?")])
+    return text
+
+
 def load_deck(path) -> Deck:
     """Read, validate and resolve a deck file; raise DeckError naming file, line and key of each problem."""
     file, path = str(path), Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise DeckError([Issue(file, None, None, (), "deck file not found")]) from None
-    except (OSError, UnicodeDecodeError) as err:
-        raise DeckError([Issue(file, None, None, (), f"cannot read deck file: {err}")]) from None
-
+    text = read_deck_text(path)
     data, table = _parse(text, file)
     if not isinstance(data, dict):
         raise table.error((), "the deck must be a mapping of sections (materials, particles, time, ...)")
@@ -185,7 +272,7 @@ def load_deck(path) -> Deck:
         deck = Deck.model_validate(data, context=context)
     except ValidationError as err:
         raise DeckError(_by_position(_validation_issues(err, data, table, context["allowed_keys"]) + issues))
-    issues += [table.issue(p, m) for p, m in cross_check(deck)]
+    issues += [table.issue(p, m) for p, m in cross_check(deck) + input_checks(deck)]
     if issues:
         raise DeckError(_by_position(issues))
 

@@ -484,6 +484,10 @@ class Time(DeckModel):
     rayleigh_fraction: Fraction = 0.2
     bond_fraction: Fraction = 0.2
     allow_unstable: Annotated[bool, Strict()] = False
+    max_energy_drift: Optional[Positive] = Field(
+        None, description="largest accepted drift of the energy balance, as a fraction of the largest energy "
+                          "term; the run stops (exit 3) beyond it. Unset: 0.01 when allow_unstable is true, "
+                          "else not watched", json_schema_extra={"unit": "-"})
 
 
 class ForceDrop(DeckModel):

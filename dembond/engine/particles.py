@@ -15,6 +15,8 @@ from dembond.deck.models import Group, Lattice, ListItem, Region
 # Points within this fraction of a region's size from its boundary count as inside: lattice sites
 # computed in floating point land on the boundary of a region that fits them exactly.
 BOUNDARY_TOLERANCE = 1e-9
+# Centres closer than this fraction of the scene's extent from the origin count as one centre.
+COINCIDENT_TOLERANCE = 1e-12
 
 VECTOR_FIELDS = ("velocity", "angular_velocity", "force", "torque")
 CSV_REQUIRED = ("x", "y", "z", "radius")
@@ -69,6 +71,7 @@ def build_particles(deck: Deck, reports: list | None = None) -> ParticleSet:
         parts = [c.get(name, np.zeros((len(c["radius"]), width))) for c in chunks]
         return np.ascontiguousarray(np.concatenate(parts).astype(np.float64))
 
+    _refuse_coincident(deck, joined("position", 3), [len(c["radius"]) for c in chunks])
     return ParticleSet(
         position=joined("position", 3),
         velocity=joined("velocity", 3),
@@ -78,6 +81,28 @@ def build_particles(deck: Deck, reports: list | None = None) -> ParticleSet:
         force=joined("force", 3),
         torque=joined("torque", 3),
     )
+
+
+def _refuse_coincident(deck: Deck, position: np.ndarray, counts: list[int]) -> None:
+    """Two particles at the same centre have no contact normal: the first force would be NaN. Refuse
+    them as an input error naming both (centres equal to within COINCIDENT_TOLERANCE of the
+    smallest scale of the scene)."""
+    if len(position) < 2:
+        return
+    scale = max(float(np.max(np.abs(position))), 1e-300)
+    cells = np.round(position / (COINCIDENT_TOLERANCE * scale)).astype(np.int64)
+    _, first, inverse, count = np.unique(cells, axis=0, return_index=True, return_inverse=True,
+                                         return_counts=True)
+    inverse = inverse.reshape(-1)
+    if count.max() < 2:
+        return
+    cell = int(np.argmax(count >= 2))
+    i = int(first[cell])
+    j = int(np.flatnonzero(inverse == cell)[1])
+    source = int(np.searchsorted(np.cumsum(counts), j, side="right"))
+    raise deck.error_at(("particles", source),
+                        f"particles {i} and {j} are at the same position {position[j].tolist()}: two spheres "
+                        f"with one centre have no contact normal; move or remove one of them")
 
 
 def _from_list(items: list[ListItem]) -> dict:
@@ -150,51 +175,99 @@ def lattice_sites(lattice: Lattice) -> np.ndarray:
 
 # ---- files -------------------------------------------------------------------------------------
 
+class _FileProblem(ValueError):
+    """A particle file that cannot be used; the message starts with file[:line]."""
+
+
 def _from_file(deck: Deck, path: tuple, file: Path) -> dict:
+    """A file source's particles, checked like a deck: every value finite, radii > 0, at least one
+    particle; problems name the file and its line (CSV) or row (HDF5)."""
     try:
         if file.suffix.lower() == ".csv":
             chunk = _read_csv(file)
         elif file.suffix.lower() in (".h5", ".hdf5"):
             chunk = _read_h5(file)
+            _check_values(chunk, file, lambda k: f"{file}: particle {k}")
         else:
-            raise ValueError("expected a .csv or .h5 file")
+            raise _FileProblem(f"{file}: expected a .csv or .h5 file")
     except FileNotFoundError:
         raise deck.error_at(path, f"file not found: {file}") from None
-    except (OSError, KeyError, ValueError) as err:
+    except _FileProblem as err:
+        raise deck.error_at(path, str(err)) from None
+    except (OSError, KeyError, ValueError, TypeError) as err:
         raise deck.error_at(path, f"cannot read {file}: {err}") from None
-    if not np.all(np.isfinite(chunk["position"])) or not np.all(chunk["radius"] > 0):
-        raise deck.error_at(path, f"{file}: positions must be finite and radii > 0")
     return chunk
 
 
+def check_particle_files(deck: Deck) -> None:
+    """Read every file source of the deck (DeckError on the first bad one): `validate` reads them."""
+    for k, source in enumerate(deck.particles):
+        if source.file is not None:
+            _from_file(deck, ("particles", k, source.kind), source.file)
+
+
+def _check_values(chunk: dict, file: Path, where) -> None:
+    """where(k) names particle k (its CSV line, or its HDF5 row)."""
+    if len(chunk["radius"]) == 0:
+        raise _FileProblem(f"{file}: holds no particles")
+    for name, values in chunk.items():
+        values = np.asarray(values, dtype=float).reshape(len(chunk["radius"]), -1)
+        bad = ~np.all(np.isfinite(values), axis=1)
+        if bad.any():
+            k = int(np.argmax(bad))
+            raise _FileProblem(f"{where(k)}: {name} {values[k].tolist()} is not finite")
+    bad = ~(np.asarray(chunk["radius"]) > 0)
+    if bad.any():
+        k = int(np.argmax(bad))
+        raise _FileProblem(f"{where(k)}: radius {float(chunk['radius'][k])!r} must be > 0")
+
+
 def _read_csv(file: Path) -> dict:
-    with open(file, newline="") as handle:
-        rows = [row for row in csv.reader(handle) if row]
+    try:
+        with open(file, newline="", encoding="utf-8") as handle:
+            rows = [(number, row) for number, row in enumerate(csv.reader(handle), start=1) if row]
+    except UnicodeDecodeError as err:
+        raise _FileProblem(f"{file}: not UTF-8 text ({err.reason})") from None
+    except csv.Error as err:
+        raise _FileProblem(f"{file}: not CSV ({err})") from None
     if not rows:
-        raise ValueError("empty file")
-    header = [name.strip() for name in rows[0]]
+        raise _FileProblem(f"{file}: empty file (expected a header x,y,z,radius[,vx,vy,vz,wx,wy,wz])")
+    header = [name.strip() for name in rows[0][1]]
     allowed = set(CSV_REQUIRED).union(*CSV_OPTIONAL.values())
     unknown = [name for name in header if name not in allowed]
     missing = [name for name in CSV_REQUIRED if name not in header]
     if unknown or missing or len(set(header)) != len(header):
-        raise ValueError(f"columns must be x,y,z,radius[,vx,vy,vz,wx,wy,wz]; got {','.join(header)}")
-    for line, row in enumerate(rows[1:], start=2):
+        raise _FileProblem(f"{file}:{rows[0][0]}: columns must be x,y,z,radius[,vx,vy,vz,wx,wy,wz]; "
+                           f"got {','.join(header)[:80]}")
+    values = []
+    for number, row in rows[1:]:
         if len(row) != len(header):
-            raise ValueError(f"row {line} has {len(row)} values for {len(header)} columns")
-    try:
-        table = np.array([[float(value) for value in row] for row in rows[1:]], dtype=float)
-    except ValueError as err:
-        raise ValueError(f"not a number ({err})") from None
-    table = table.reshape(-1, len(header))
+            raise _FileProblem(f"{file}:{number}: {len(row)} values for {len(header)} columns")
+        try:
+            values.append([float(value) for value in row])
+        except ValueError:
+            bad = next(v for v in row if not _is_float(v))
+            raise _FileProblem(f"{file}:{number}: {bad.strip()[:40]!r} is not a number") from None
+    table = np.array(values, dtype=float).reshape(-1, len(header))
     column = {name: table[:, index] for index, name in enumerate(header)}
     chunk = {"position": np.stack([column[c] for c in "xyz"], axis=1), "radius": column["radius"]}
     for name, columns in CSV_OPTIONAL.items():
         present = [c in column for c in columns]
         if any(present) and not all(present):
-            raise ValueError(f"give all of {','.join(columns)} or none")
+            raise _FileProblem(f"{file}: give all of {','.join(columns)} or none")
         if all(present):
             chunk[name] = np.stack([column[c] for c in columns], axis=1)
+    lines = [number for number, _ in rows[1:]]
+    _check_values(chunk, file, lambda k: f"{file}:{lines[k]}")
     return chunk
+
+
+def _is_float(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
 
 
 def _h5_array(handle: h5py.File, name: str):
