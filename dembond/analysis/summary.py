@@ -17,6 +17,9 @@ from dembond.io.timeseries import read_timeseries
 from dembond.analysis.values import json_number as _number
 
 
+BALANCE_FLAG = 0.01  # relative energy-balance drift above which the summary warns (engine/drift.py)
+
+
 class SummaryError(Exception):
     """The directory is not a dembond run directory."""
 
@@ -117,6 +120,12 @@ def _summarize(run_dir: Path) -> dict:
     }
     if resolved.get("protocol") is not None:
         summary["protocol"] = _protocol_summary(run_dir, resolved, series)
+    drift = summary["energy"].get("balance_drift_relative")
+    if drift is not None and drift > BALANCE_FLAG:
+        summary["warnings"] = list(summary["warnings"]) + [
+            f"the energy balance drifted by {100 * drift:.3g} % of the largest energy term (over "
+            f"{100 * BALANCE_FLAG:g} %): energy was created or lost by the integration, so the results are "
+            f"suspect; run again with a smaller time.dt (or dt: auto)"]
     return summary
 
 
@@ -195,6 +204,32 @@ def write_summary(run_dir: str | os.PathLike, summary: dict) -> None:
     atomic_write_text(run_dir / "summary.csv", buffer.getvalue())
 
 
+# SI units of the summary's quantities, by the last part of their dotted key (counts, names and
+# flags have none); the first matching rule wins.
+_UNIT_RULES = (
+    (("particle_steps_per_s",), "1/s"),
+    (("wall_time_s", "dt", "rayleigh_time", "bond_limit", "simulated_time"), "s"),
+    (("_relative", "_ratio", "_fraction", "r_squared", "post_peak_drop", "coordination", "strain",
+      "strain_at_peak", "final_strain", "strain_range"), "-"),
+    (("_time", "time_at_peak", "time_of_kinetic_energy_max"), "s"),
+    (("_energy", "work_in", "balance_drift", "kinetic_energy_max", "kinetic_energy_final"), "J"),
+    (("force", "_fx", "_fy", "_fz"), "N"),
+    (("final_position", "displacement_at_peak", "displacement"), "m"),
+    (("stress", "youngs_modulus", "stress_range", "intercept"), "Pa"),
+    (("frequency",), "Hz"),
+    (("worn_volume", "worn_volume_per_cycle"), "m^3"),
+)
+
+
+def unit_of(key: str) -> str:
+    """The SI unit of a flattened summary key ('' for counts, names and flags)."""
+    last = key.rsplit(".", 1)[-1]
+    for endings, unit in _UNIT_RULES:
+        if any(last == e or (e.startswith("_") and last.endswith(e)) or last.endswith("_" + e) for e in endings):
+            return unit
+    return ""
+
+
 def _display(value) -> str:
     if value is None:
         return "-"
@@ -206,6 +241,11 @@ def _display(value) -> str:
 
 
 def format_summary_table(summary: dict) -> str:
+    """One line per quantity: key, value and its SI unit in brackets."""
     flat = flatten(summary)
     width = max((len(key) for key in flat), default=0)
-    return "\n".join(f"{key:<{width}}  {_display(value)}" for key, value in flat.items())
+    lines = []
+    for key, value in flat.items():
+        unit = unit_of(key) if value is not None and not isinstance(value, (str, bool)) else ""
+        lines.append(f"{key:<{width}}  {_display(value)}" + (f" [{unit}]" if unit else ""))
+    return "\n".join(lines)

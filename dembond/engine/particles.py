@@ -219,7 +219,7 @@ def _check_values(chunk: dict, file: Path, where) -> None:
     bad = ~(np.asarray(chunk["radius"]) > 0)
     if bad.any():
         k = int(np.argmax(bad))
-        raise _FileProblem(f"{where(k)}: radius {float(chunk['radius'][k])!r} must be > 0")
+        raise _FileProblem(f"{where(k)}: radius {float(chunk['radius'][k])!r}: radii > 0 required")
 
 
 def _read_csv(file: Path) -> dict:

@@ -523,7 +523,7 @@ def resume_run(checkpoint_path, until=None, quiet=False, threads=None, previous=
     if previous and not source.is_file():
         raise CheckpointError(f"there is no previous checkpoint {source}")
     notes = []
-    stamp = _stamp(source)
+    stamp = _stamp(source) if source.is_file() else None  # a missing file: _load says so
     system, scene, attrs = _load(source, notes)
     end_step = int(attrs["end_step"]) if until is None else end_step_for(until, system.dt)
     step = int(system.step[0])

@@ -171,6 +171,12 @@ def test_h5_file_uses_last_frame(tmp_path):
     ("x,y,radius\n1,2,3\n", "columns must be x,y,z,radius"),
     ("x,y,z,radius\n1,2,3,abc\n", "not a number"),
     ("x,y,z,radius\n1,2,3,-1\n", "radii > 0"),
+    ("x,y,z,radius\n", "holds no particles"),
+    ("", "empty file"),
+    ("x,y,z,radius\n1,2,3,0.1\n1,2,3\n", "specimen.csv:3: 3 values for 4 columns"),
+    ("x,y,z,radius\n1,2,3,inf\n", "specimen.csv:2: radius [inf] is not finite"),
+    ("x,y,z,radius,vx,vy,vz\n0,0,0,1,0,0,0\n5,0,0,1,nan,0,0\n", "specimen.csv:3: velocity [nan, 0.0, 0.0] is not finite"),
+    ("x,y,z,radius\n0,0,0,1\n0,0,-inf,1\n", "specimen.csv:3: position"),
 ])
 def test_bad_file_is_a_deck_error_at_the_source(tmp_path, content, message):
     if content is not None:
@@ -228,3 +234,30 @@ def test_empty_group(tmp_path):
     p = build_particles(deck)
     with pytest.raises(DeckError, match=r"deck\.yaml:23:\d+: groups\[3\]\.region: selects no particles"):
         select_group(deck.groups[3], p.position, p.radius)
+
+
+def test_coincident_particles_are_an_input_error_naming_both(tmp_path):
+    """Two centres in one place have no contact normal (the first force is NaN): an input error,
+    not an instability."""
+    (tmp_path / "specimen.csv").write_text("x,y,z,radius\n0,0,0,1\n3,0,0,1\n0,0,0,1\n")
+    deck = deck_with(tmp_path, """\
+        particles:
+          - {material: oxide, file: specimen.csv}
+        """)
+    with pytest.raises(DeckError, match=r"deck\.yaml:10:\d+: particles\[0\]: particles 0 and 2 are at the same"):
+        build_particles(deck)
+
+
+def test_validate_reads_the_particle_files(tmp_path, monkeypatch):
+    from click.testing import CliRunner
+
+    from dembond.cli import main
+
+    (tmp_path / "specimen.csv").write_text("x,y,z,radius\n0,0,0,1\nnot,a,number,1\n")
+    deck_with(tmp_path, """\
+        particles:
+          - {material: oxide, file: specimen.csv}
+        """)
+    monkeypatch.chdir(tmp_path)
+    result = CliRunner().invoke(main, ["validate", "deck.yaml"])
+    assert result.exit_code == 2 and "specimen.csv:3: 'not' is not a number" in result.output

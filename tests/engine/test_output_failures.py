@@ -1,0 +1,113 @@
+"""An output that cannot be written ends the run with one clear line, exit 1 and run_info
+"interrupted" with the reason; the last checkpoint stays whole and a resume, once the disk is
+fixed, gives the results of a run that never failed (bit for bit).
+
+The failures are injected into the writers (a full disk is ENOSPC from whichever write comes next:
+results.h5, results.xdmf, timeseries.csv or the checkpoint), in this process through the CLI; the
+reference run and the resumes are separate processes without the fault. A file-size limit
+(RLIMIT_FSIZE, so EFBIG from the kernel itself) covers a real failing write.
+"""
+
+import errno
+import json
+import resource
+import signal
+import subprocess
+import sys
+
+import pytest
+from click.testing import CliRunner
+
+from dembond.cli import main
+from dembond.io import checkpoint as checkpoint_module
+from dembond.io import results as results_module
+from dembond.io import timeseries as timeseries_module
+from dembond.io.checkpoint import read_checkpoint
+from run_scenes import assert_same_run, dembond, impact_deck
+
+END = 3.0e-4
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("io-ref")
+    result = dembond("run", impact_deck(tmp, "whole", end=END), "-q")
+    assert result.returncode == 0, result.stderr
+    return tmp / "whole"
+
+
+def _disk_full(*_args, **_kwargs):
+    raise OSError(errno.ENOSPC, "No space left on device")
+
+
+def _fail_after_checkpoint(run_dir, function, after=3):
+    """`function` wrapped: once the run has a checkpoint, its `after`-th call fails with ENOSPC (a
+    plain function, so that it binds as a method too)."""
+    calls = {"left": after}
+
+    def failing(*args, **kwargs):
+        if (run_dir / "checkpoint.h5").exists():
+            calls["left"] -= 1
+            if calls["left"] <= 0:
+                _disk_full()
+        return function(*args, **kwargs)
+
+    return failing
+
+
+def _inject(monkeypatch, where, run_dir):
+    if where == "results.h5":
+        monkeypatch.setattr(results_module.ResultsWriter, "write_frame",
+                            _fail_after_checkpoint(run_dir, results_module.ResultsWriter.write_frame))
+    elif where == "results.xdmf":
+        monkeypatch.setattr(results_module, "atomic_write_text",
+                            _fail_after_checkpoint(run_dir, results_module.atomic_write_text))
+    elif where == "timeseries.csv":
+        monkeypatch.setattr(timeseries_module.StepCsvWriter, "write_row",
+                            _fail_after_checkpoint(run_dir, timeseries_module.StepCsvWriter.write_row, after=40))
+    else:
+        monkeypatch.setattr(checkpoint_module, "atomic_path",
+                            _fail_after_checkpoint(run_dir, checkpoint_module.atomic_path, after=2))
+
+
+@pytest.mark.parametrize("where", ["results.h5", "results.xdmf", "timeseries.csv", "checkpoint.h5"])
+def test_disk_full_is_one_line_exit_1_and_resumes_exactly(tmp_path, monkeypatch, reference, where):
+    deck = impact_deck(tmp_path, "whole", end=END)
+    run_dir = tmp_path / "whole"
+    _inject(monkeypatch, where, run_dir)
+    result = CliRunner().invoke(main, ["run", str(deck), "-q"])
+    monkeypatch.undo()
+
+    assert result.exit_code == 1, result.output
+    assert "Traceback" not in result.output and not isinstance(result.exception, OSError)
+    errors = [line for line in result.output.splitlines() if line.startswith("error:")]
+    assert len(errors) == 1, result.output
+    assert "No space left on device" in errors[0]
+    assert f"dembond resume {run_dir / 'checkpoint.h5'}" in errors[0]
+    info = json.loads((run_dir / "run_info.json").read_text())
+    assert info["status"] == "interrupted" and "No space left on device" in info["interrupt_reason"]
+    read_checkpoint(run_dir / "checkpoint.h5")  # whole: verifies every checksum
+
+    resumed = dembond("resume", run_dir / "checkpoint.h5", "-q")
+    assert resumed.returncode == 0, resumed.stderr
+    assert_same_run(reference, run_dir)
+
+
+def _file_size_limit(limit):
+    def apply():
+        resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # a write past the limit then fails with EFBIG
+    return apply
+
+
+def test_a_real_failing_write_before_the_first_checkpoint(tmp_path):
+    """With every file limited to 20 kB the run cannot even make results.h5: one line, exit 1, and
+    the run can be made again once the limit is gone."""
+    deck = impact_deck(tmp_path, "limited", end=END)
+    result = subprocess.run([sys.executable, "-m", "dembond.cli", "run", str(deck), "-q"], capture_output=True,
+                            text=True, preexec_fn=_file_size_limit(20_000))
+    assert result.returncode == 1, result.stderr
+    assert "Traceback" not in result.stderr and "File too large" in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1, result.stderr
+    again = dembond("run", deck, "-q", "--overwrite")
+    assert again.returncode == 0, again.stderr
