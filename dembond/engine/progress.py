@@ -72,7 +72,8 @@ class Progress:
         fraction = step / self.end_step if self.end_step else 1.0
         eta = (self.end_step - step) / rate if rate else None
         sooner = " (stop rules may end it sooner)" if self.stop_rules else ""
-        parts = [f"{_bar(fraction)} {100 * fraction:5.1f} %  t = {step * self.dt:.6g} of {self.end_step * self.dt:.6g} s",
+        parts = [f"{_bar(fraction)} {100 * fraction:5.1f} %  "
+                 f"t = {step * self.dt:.6g} of {self.end_step * self.dt:.6g} s",
                  f"step {step}/{self.end_step}  {rate:,.0f} steps/s  ETA {_clock(eta)}{sooner}"]
         status = status or {}
         if status.get("kinetic") is not None:

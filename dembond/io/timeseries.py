@@ -50,7 +50,7 @@ class StepCsvWriter:
 
     def _truncate(self, header: str, resume_step: int) -> None:
         if not self.path.is_file():
-            raise FileNotFoundError(f"cannot resume: {self.path} is missing")
+            raise ValueError(f"{self.path} is missing")
         lines = _complete_lines(self.path)
         if not lines or lines[0] != header:
             found = lines[0] if lines else "(empty file)"

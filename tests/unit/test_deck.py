@@ -195,6 +195,22 @@ BAD_DECKS = {
     "format": (edited("format: 1", "format: 2"), 1, "format", "must be 1"),
     "scatter distribution": (edited("distribution: weibull", "distribution: weibul"),
                              27, "bonds.scatter.strength.distribution", "did you mean 'weibull'?"),
+    # names a directory: one plain file name (deck/sanity.py)
+    "name with a path": (edited("name: ucs", "name: ../../ucs"), 2, "name", "must be a plain file name"),
+    "name dot-dot": (edited("name: ucs", "name: '..'"), 2, "name", "must be a plain file name"),
+    "contact radius factor below 1": (edited("  formation_time: 0.0\n", "  formation_time: 0.0\n"
+                                                                     "  contact_radius_factor: 0.5\n"),
+                                      23, "bonds.contact_radius_factor", "must be >= 1, got 0.5"),
+    "end below one step": (edited("dt: auto", "dt: 1.0e-2"), 42, "time.end", "shorter than one time step"),
+    # hostile or broken files (deck/loader.py limits)
+    "NUL byte": (edited("seed: 7", "seed: 7\x00"), 3, "", "a NUL byte"),
+    "control character": (edited("seed: 7", "seed: 7\x07"), 3, "", "the control character U+0007"),
+    "deep nesting": (edited("gravity: [0, 0, -9.81]", "gravity: " + "[" * 100 + "]" * 100), 40, "",
+                     "nested more than 64 levels deep"),
+    "alias bomb": (edited("seed: 7\n", "seed: 7\nx0: &a0 [1, 1, 1, 1, 1, 1, 1, 1, 1, 1]\n" + "".join(
+        f"x{k}: &a{k} [{', '.join([f'*a{k - 1}'] * 10)}]\n" for k in range(1, 8))), 9, "",
+        "holds more than 1,000,000 values once its aliases (*name) are expanded"),
+    "huge integer": (edited("seed: 7", "seed: " + "9" * 5000), 3, "", "cannot read this value"),
 }
 
 
@@ -219,3 +235,25 @@ def test_error_at_points_at_the_key(tmp_path, monkeypatch):
     error = deck.error_at(("particles", 0, "lattice", "radius"), "too small")
     assert str(error) == "deck.yaml:17:7: particles[0].lattice.radius: too small"
     assert isinstance(deck, Deck)
+
+
+def test_non_utf8_bytes_are_named_by_line(tmp_path):
+    (tmp_path / "deck.yaml").write_bytes(VALID.replace("name: ucs", "name: uc\xe9s").encode("latin-1"))
+    with pytest.raises(DeckError, match=r"deck\.yaml:2:9: not UTF-8 text: byte 0xe9"):
+        load_deck(tmp_path / "deck.yaml")
+
+
+def test_a_deck_over_the_size_limit_is_refused_before_parsing(tmp_path):
+    from dembond.deck.loader import MAX_DECK_BYTES
+
+    (tmp_path / "deck.yaml").write_text(VALID + "# " + "x" * MAX_DECK_BYTES + "\n")
+    with pytest.raises(DeckError, match="over the limit of 2,097,152: put large particle sets in a particle file"):
+        load_deck(tmp_path / "deck.yaml")
+
+
+def test_max_energy_drift_is_a_positive_fraction(tmp_path):
+    (tmp_path / "deck.yaml").write_text(edited("dt: auto", "dt: auto\n  max_energy_drift: 0.05"))
+    assert load_deck(tmp_path / "deck.yaml").time.max_energy_drift == 0.05
+    (tmp_path / "deck.yaml").write_text(edited("dt: auto", "dt: auto\n  max_energy_drift: -1"))
+    with pytest.raises(DeckError, match=r"time\.max_energy_drift: must be > 0"):
+        load_deck(tmp_path / "deck.yaml")

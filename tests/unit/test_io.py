@@ -353,3 +353,28 @@ def test_sigkill_at_any_moment_loses_nothing_before_the_checkpoint(tmp_path):
     got = read_timeseries(tmp_path / "timeseries.csv")
     np.testing.assert_array_equal(got["step"], np.arange(1, step + 1))
     assert got["value"].tobytes() == (np.arange(1, step + 1) / 3.0).tobytes()
+
+
+# --- the run lock ------------------------------------------------------------------------------
+
+def test_run_lock_refuses_a_second_holder_naming_the_first(tmp_path):
+    from dembond.io.lock import RunLock, RunLockedError
+
+    run_dir = tmp_path / "runs" / "x"
+    with RunLock(run_dir, command="dembond run x.yaml"):
+        assert run_dir.is_dir()  # made by the lock, before anything else is written
+        with pytest.raises(RunLockedError, match=rf"in use by process {os.getpid()} \(dembond run x\.yaml\)"):
+            RunLock(run_dir, command="dembond resume").acquire()
+    with RunLock(run_dir, command="dembond resume"):  # released on exit: the next writer gets it
+        pass
+
+
+def test_leftover_temp_files_are_removed(tmp_path):
+    from dembond.io.atomic import remove_leftover_temps
+
+    (tmp_path / ".checkpoint.h5.tmp-123").write_bytes(b"")
+    (tmp_path / ".checkpoint.prev.h5.tmp-9").write_bytes(b"")
+    (tmp_path / "checkpoint.h5").write_bytes(b"keep")
+    removed = remove_leftover_temps(tmp_path)
+    assert sorted(p.name for p in removed) == [".checkpoint.h5.tmp-123", ".checkpoint.prev.h5.tmp-9"]
+    assert [p.name for p in tmp_path.iterdir()] == ["checkpoint.h5"]

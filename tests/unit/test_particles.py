@@ -175,7 +175,8 @@ def test_h5_file_uses_last_frame(tmp_path):
     ("", "empty file"),
     ("x,y,z,radius\n1,2,3,0.1\n1,2,3\n", "specimen.csv:3: 3 values for 4 columns"),
     ("x,y,z,radius\n1,2,3,inf\n", "specimen.csv:2: radius [inf] is not finite"),
-    ("x,y,z,radius,vx,vy,vz\n0,0,0,1,0,0,0\n5,0,0,1,nan,0,0\n", "specimen.csv:3: velocity [nan, 0.0, 0.0] is not finite"),
+    ("x,y,z,radius,vx,vy,vz\n0,0,0,1,0,0,0\n5,0,0,1,nan,0,0\n",
+     "specimen.csv:3: velocity [nan, 0.0, 0.0] is not finite"),
     ("x,y,z,radius\n0,0,0,1\n0,0,-inf,1\n", "specimen.csv:3: position"),
 ])
 def test_bad_file_is_a_deck_error_at_the_source(tmp_path, content, message):

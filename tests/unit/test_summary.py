@@ -107,3 +107,20 @@ def test_not_a_run_directory(tmp_path):
     (tmp_path / "run_info.json").write_text("{}")
     with pytest.raises(SummaryError, match="no timeseries.csv"):
         summarize_run(tmp_path)
+
+
+def test_summary_table_prints_si_units(tmp_path):
+    from dembond.analysis.summary import unit_of
+
+    text = format_summary_table(summarize_run(_write_run(tmp_path / "run")))
+    rows = {line.split()[0]: line for line in text.splitlines()}
+    assert rows["walls.top.peak_force"].endswith("[N]")
+    assert rows["walls.top.final_position"].endswith("[m]")
+    assert rows["simulated_time"].endswith("[s]") and rows["dt"].endswith("[s]")
+    assert rows["kinetic_energy_final"].endswith("[J]")
+    assert rows["mean_coordination"].endswith("[-]")
+    assert not rows["bonds.broken_tensile"].endswith("]")  # a count
+    assert [unit_of(k) for k in ("protocol.peak_stress", "protocol.strain_at_peak", "protocol.time_at_peak",
+                                 "energy.balance_drift_relative", "particle_steps_per_s", "protocol.frequency",
+                                 "protocol.worn_volume", "bonds.first_break_time", "seed")] == \
+        ["Pa", "-", "s", "-", "1/s", "Hz", "m^3", "s", ""]
