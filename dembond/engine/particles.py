@@ -17,6 +17,8 @@ from dembond.deck.models import Group, Lattice, ListItem, Region
 BOUNDARY_TOLERANCE = 1e-9
 # Centres closer than this fraction of the scene's extent from the origin count as one centre.
 COINCIDENT_TOLERANCE = 1e-12
+# Grid points a lattice source may try (the sites kept are fewer): beyond it the spacing is a mistake.
+MAX_LATTICE_SITES = 2e7
 
 VECTOR_FIELDS = ("velocity", "angular_velocity", "force", "torque")
 CSV_REQUIRED = ("x", "y", "z", "radius")
@@ -50,6 +52,11 @@ def build_particles(deck: Deck, reports: list | None = None) -> ParticleSet:
         if source.list is not None:
             chunk = _from_list(source.list)
         elif source.lattice is not None:
+            candidates = int(np.prod(lattice_counts(source.lattice), dtype=np.float64))
+            if candidates > MAX_LATTICE_SITES:
+                raise deck.error_at(path, f"the lattice would have about {candidates:.3g} sites, over the limit of "
+                                          f"{MAX_LATTICE_SITES:.0e}: is the spacing ({source.lattice.spacing!r} m) "
+                                          f"meant for this region?")
             chunk = {"position": lattice_sites(source.lattice)}
             chunk["radius"] = np.full(len(chunk["position"]), source.lattice.radius)
         elif source.file is not None:
@@ -148,17 +155,27 @@ def inside_region(region: Region, points: np.ndarray, clearance: float = 0.0) ->
             & (across <= cyl.radius - clearance + tol))
 
 
+def _lattice_step(lattice: Lattice) -> np.ndarray:
+    """Integer steps along x, y, z; hcp/fcc need finer steps than the spacing."""
+    s = lattice.spacing
+    return {"sc": np.array([s, s, s]),
+            "fcc": np.full(3, s / np.sqrt(2.0)),
+            "hcp": np.array([s, s * np.sqrt(3.0) / 2.0, s * np.sqrt(2.0 / 3.0)])}[lattice.kind]
+
+
+def lattice_counts(lattice: Lattice) -> np.ndarray:
+    """Grid points along x, y, z that lattice_sites tries (as floats: a mistaken spacing overflows ints)."""
+    lo, hi = region_bounds(lattice.region)
+    return np.floor(np.maximum(hi - lo - 2 * lattice.radius, 0.0) / _lattice_step(lattice)) + 2
+
+
 def lattice_sites(lattice: Lattice) -> np.ndarray:
     """Sites of an sc, fcc or hcp lattice (nearest-neighbour distance = spacing) whose spheres lie
     inside the region; the lattice starts at the region's lower corner + radius; x fastest, then y, z."""
-    s, r = lattice.spacing, lattice.radius
     lo, hi = region_bounds(lattice.region)
-    origin = lo + r
-    # Integer steps along x, y, z; hcp/fcc need finer steps than the spacing.
-    step = {"sc": np.array([s, s, s]),
-            "fcc": np.full(3, s / np.sqrt(2.0)),
-            "hcp": np.array([s, s * np.sqrt(3.0) / 2.0, s * np.sqrt(2.0 / 3.0)])}[lattice.kind]
-    counts = np.floor(np.maximum(hi - lo - 2 * r, 0.0) / step).astype(int) + 2
+    origin = lo + lattice.radius
+    step = _lattice_step(lattice)
+    counts = lattice_counts(lattice).astype(int)
     k, j, i = (a.ravel() for a in np.meshgrid(*(np.arange(n) for n in counts[::-1]), indexing="ij"))
     offset = np.zeros((len(i), 3))
     if lattice.kind == "fcc":
@@ -170,7 +187,7 @@ def lattice_sites(lattice: Lattice) -> np.ndarray:
         offset[:, 0] = 0.5 * (j % 2) + 0.5 * (k % 2)
         offset[:, 1] = (k % 2) / 3.0
     points = origin + (np.stack([i, j, k], axis=1) + offset) * step
-    return points[inside_region(lattice.region, points, clearance=r)]
+    return points[inside_region(lattice.region, points, clearance=lattice.radius)]
 
 
 # ---- files -------------------------------------------------------------------------------------

@@ -125,7 +125,8 @@ class RunController:
         self.interrupt_reason = None
         self.last_row = None
         sample_keep = frame_keep = resume_step
-        if resume_step is not None:  # an end sample or frame off its grid belongs to the end that is now past
+        if resume_step is not None and resume_step < self.end_step:
+            # the run goes on: an end sample or frame off its grid belonged to an end now past
             sample_keep = resume_step if resume_step % self.sample_steps == 0 else resume_step - 1
             frame_keep = resume_step if self.frame_steps and resume_step % self.frame_steps == 0 else resume_step - 1
         self.timeseries = TimeseriesWriter(self.run_dir / "timeseries.csv", self.columns, resume_step=sample_keep)
@@ -501,9 +502,11 @@ def _finished_message(system, end_step, run_dir):
     except (OSError, ValueError):
         info = {}
     step = int(system.step[0])
-    if step >= end_step:
+    if info.get("steps") != step:
+        return None  # killed after its last checkpoint: resuming completes run_info.json and the summary
+    if step >= end_step and info.get("status") == "finished":
         how = "already finished"
-    elif info.get("status") == "stopped" and info.get("steps") == step:
+    elif info.get("status") == "stopped":
         how = f"already stopped early ({info.get('stop_reason')})"
     else:
         return None

@@ -69,8 +69,9 @@ def run_here(deck_path: str, run_dir: str) -> dict:
             text = Path(deck_path).read_text(encoding="utf-8")
             resolved = resolved_yaml(deck)
             argv = ["dembond-study-case", str(deck_path)]
-            prepare_run_dir(run_dir, text, resolved, make_provenance(text, deck.seed, argv), overwrite=True)
-            start_run(deck, text, resolved, run_dir, quiet=True, threads=1)
+            start_run(deck, text, resolved, run_dir, quiet=True, threads=1,  # prepared under the run lock
+                      prepare=lambda: prepare_run_dir(run_dir, text, resolved, make_provenance(text, deck.seed, argv),
+                                                      overwrite=True))
     except Interrupted:
         return _outcome("interrupted", run_dir, started, resumed)
     except Exception as err:  # noqa: BLE001 - unstable, invalid or crashed: that case's failure, in the manifest

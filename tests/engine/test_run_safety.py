@@ -145,3 +145,28 @@ def test_output_dir_that_is_a_file_is_one_clear_line(tmp_path):
     assert result.returncode == 1, result.stderr
     assert "error: cannot write the run directory" in result.stderr and "Traceback" not in result.stderr
     assert len(result.stderr.strip().splitlines()) == 1
+
+
+def test_end_below_the_automatic_time_step_is_refused_and_leaves_nothing(tmp_path):
+    """dt: auto is 0.05 T_R = 6.5e-7 s here; an end of 1e-9 s would run one step past it."""
+    result = dembond("run", impact_deck(tmp_path, "instant", end=1.0e-9), "-q")
+    assert result.returncode == 2 and "shorter than one time step" in result.stderr, result.stderr
+    assert "time.end" in result.stderr and not (tmp_path / "instant").exists()
+
+
+def test_resume_completes_a_run_killed_after_its_last_checkpoint(tmp_path):
+    """Killed between the final checkpoint and recording "finished": resume writes the records and
+    keeps every row (the end's off-grid row included), repeating no step."""
+    dt = 6.0e-7
+    deck = impact_deck(tmp_path, "almost", end=101 * dt, dt=dt, sample_every=4 * dt)
+    assert dembond("run", deck, "-q").returncode == 0
+    run_dir = tmp_path / "almost"
+    rows = (run_dir / "timeseries.csv").read_bytes()
+    info = json.loads((run_dir / "run_info.json").read_text())
+    (run_dir / "run_info.json").write_text(json.dumps(dict(info, status="running", steps=100)))
+    (run_dir / "summary.json").unlink()
+    result = dembond("resume", run_dir / "checkpoint.h5", "-q")
+    assert result.returncode == 0 and "already finished" not in result.stdout, result.stdout + result.stderr
+    assert (run_dir / "timeseries.csv").read_bytes() == rows
+    assert json.loads((run_dir / "run_info.json").read_text())["status"] == "finished"
+    assert (run_dir / "summary.json").is_file()

@@ -262,3 +262,9 @@ def test_validate_reads_the_particle_files(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     result = CliRunner().invoke(main, ["validate", "deck.yaml"])
     assert result.exit_code == 2 and "specimen.csv:3: 'not' is not a number" in result.output
+
+
+def test_a_lattice_spacing_far_too_small_is_refused_not_allocated(tmp_path):
+    deck = lattice_deck(tmp_path, "fcc", (1.0, 1.0, 1.0), radius=1.0e-6, spacing=2.0e-6)
+    with pytest.raises(DeckError, match=r"particles\[0\]\.lattice: the lattice would have about 3\.54e\+17 sites"):
+        build_particles(deck)
