@@ -120,12 +120,6 @@ def _summarize(run_dir: Path) -> dict:
     }
     if resolved.get("protocol") is not None:
         summary["protocol"] = _protocol_summary(run_dir, resolved, series)
-    drift = summary["energy"].get("balance_drift_relative")
-    if drift is not None and drift > BALANCE_FLAG:
-        summary["warnings"] = list(summary["warnings"]) + [
-            f"the energy balance drifted by {100 * drift:.3g} % of the largest energy term (over "
-            f"{100 * BALANCE_FLAG:g} %): energy was created or lost by the integration, so the results are "
-            f"suspect; run again with a smaller time.dt (or dt: auto)"]
     return summary
 
 
@@ -159,7 +153,12 @@ def _energy_summary(series) -> dict:
     drift = float(np.max(np.abs(balance - balance[0])))
     scale = max(float(np.max(np.abs(series[t]))) for t in ENERGY_TERMS if t in series)
     out["balance_drift"] = _number(drift)
-    out["balance_drift_relative"] = _number(drift / scale) if scale > 0 else None
+    relative = drift / scale if scale > 0 else None
+    out["balance_drift_relative"] = _number(relative)
+    out["balance_warning"] = (
+        f"the energy balance drifted by {100 * relative:.3g} % of the largest energy term (over "
+        f"{100 * BALANCE_FLAG:g} %): the integration created or lost energy, so the results are suspect; run "
+        f"again with a smaller time.dt (or dt: auto)") if relative is not None and relative > BALANCE_FLAG else None
     return out
 
 

@@ -176,7 +176,7 @@ class RunController:
                f"the limit {self.drift.limit:g} that time.allow_unstable runs keep unless time.max_energy_drift "
                f"says otherwise")
         raise UnstableError(
-            f"simulation became unstable by step {int(self.system.step[0])} (t = {self.system.time:.6g} s): the "
+            f"simulation became unstable at step {int(self.system.step[0])} (t = {self.system.time:.6g} s): the "
             f"energy balance drifted by {100 * drift:.3g} % of the largest energy term (kinetic energy "
             f"{values['kinetic_energy']:.4g} J, work in {values['work_in']:.4g} J), beyond {why}: energy is "
             f"appearing from nothing. Reduce time.dt (now {self.system.dt:.4g} s; dt: auto stays within the "

@@ -126,7 +126,7 @@ def test_accepted_drift_runs_on_and_the_summary_flags_it(tmp_path):
     summary = json.loads((tmp_path / "accepted" / "summary.json").read_text())
     drift = summary["energy"]["balance_drift_relative"]
     assert 0.01 < drift < 0.5
-    assert any("energy balance drifted" in w for w in summary["warnings"])
+    assert "energy balance drifted" in summary["energy"]["balance_warning"]
 
 
 def test_a_stable_run_balances_within_the_flag(tmp_path):
@@ -134,7 +134,7 @@ def test_a_stable_run_balances_within_the_flag(tmp_path):
     assert dembond("run", impact_deck(tmp_path, "fine", end=1.5e-4), "-q").returncode == 0
     summary = json.loads((tmp_path / "fine" / "summary.json").read_text())
     assert summary["energy"]["balance_drift_relative"] < 0.01
-    assert not any("energy balance" in w for w in summary["warnings"])
+    assert summary["energy"]["balance_warning"] is None
 
 
 def test_output_dir_that_is_a_file_is_one_clear_line(tmp_path):
