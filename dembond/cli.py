@@ -273,6 +273,7 @@ def _simulate(start, invalid_error):
     from .io.lock import RunLockedError
     from .io.rundir import RunDirExistsError
 
+    sys.unraisablehook = _quiet_hdf5_teardown
     try:
         summary = start()
     except invalid_error as err:
@@ -281,13 +282,37 @@ def _simulate(start, invalid_error):
         _fail(f"error: {err}", EXIT_INVALID)
     except UnstableError:
         sys.exit(EXIT_UNSTABLE)  # the engine already printed where and what to change
-    except Interrupted:
+    except Interrupted as stop:
+        if getattr(stop, "hdf5_failed", False):
+            _exit_past_hdf5(EXIT_ERROR)
         sys.exit(EXIT_ERROR)  # the engine already printed why and how to continue
     except OSError as err:  # before the run could start: the run directory cannot be made or written
         from .engine.run import describe_os_error
 
-        _fail(f"error: cannot write the run directory: {describe_os_error(err)}", EXIT_ERROR)
+        click.echo(f"error: cannot write the run directory: {describe_os_error(err)}", err=True)
+        if getattr(err, "hdf5_failed", False):
+            _exit_past_hdf5(EXIT_ERROR)
+        sys.exit(EXIT_ERROR)
     click.echo(format_summary_table(summary))
+
+
+def _quiet_hdf5_teardown(unraisable):
+    """An HDF5 file that could not be flushed (a full disk) fails again in each object's destructor;
+    the run has reported the failure once, so these echoes are dropped."""
+    if isinstance(unraisable.exc_value, RuntimeError) and "h5py" in repr(unraisable.object):
+        return
+    sys.__unraisablehook__(unraisable)
+
+
+def _exit_past_hdf5(code):
+    """Exit without the interpreter's teardown, after an HDF5 write failed (the free-space check in
+    io/hdf5.py came too late, another process filled the disk): HDF5's exit handlers crash (SIGSEGV)
+    on the file it could not close. Everything else the run wrote is flushed and closed by now."""
+    import os
+
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
 
 
 if __name__ == "__main__":

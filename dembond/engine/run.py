@@ -386,7 +386,9 @@ class RunController:
             hint = "it wrote no checkpoint yet: fix the directory and run the deck again"
         self.progress.message(f"error: the run stopped {where}: {self.interrupt_reason}; {hint}", always=True)
         self.progress.close()
-        raise Interrupted(self.interrupt_reason) from None
+        stop = Interrupted(self.interrupt_reason)
+        stop.hdf5_failed = getattr(err, "hdf5_failed", False)
+        raise stop from None
 
     def _interrupt(self, started):
         self.status = "interrupted"

@@ -18,6 +18,7 @@ import h5py
 import numpy as np
 
 from dembond.io.atomic import atomic_path
+from dembond.io.hdf5 import h5_file, require_free_space
 
 FORMAT = "dembond-checkpoint-2"
 UNVERIFIED_FORMATS = ("dembond-checkpoint-1",)  # older dembond: readable, without checksums
@@ -116,8 +117,9 @@ def write_checkpoint(path: str | os.PathLike, arrays: dict[str, np.ndarray],
     meta["format"] = FORMAT
     meta["checksums"] = json.dumps({name: array_checksum(array) for name, array in arrays.items()},
                                    sort_keys=True)
+    require_free_space(path, sum(array.nbytes for array in arrays.values()))
     with atomic_path(path, keep_previous=previous_path(path) if keep_previous else None) as tmp:
-        with h5py.File(tmp, "w") as f:
+        with h5_file(tmp, "w") as f:
             for key, value in meta.items():
                 f.attrs[key] = value
             f.attrs["meta_sha256"] = _meta_checksum(meta)

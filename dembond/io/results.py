@@ -16,6 +16,7 @@ import numpy as np
 
 from dembond import __version__
 from dembond.io.atomic import atomic_write_text
+from dembond.io.hdf5 import h5_file, require_free_space
 
 PARTICLES = "particles/all"
 FRAME_FIELDS = ("position", "velocity", "angular_velocity")
@@ -99,7 +100,8 @@ class ResultsWriter:
         self._write_xdmf()
 
     def _create(self, ids, radius, bond_i, bond_j) -> None:
-        with h5py.File(self.path, "w") as f:
+        require_free_space(self.path, 16 * self.n_particles)
+        with h5_file(self.path, "w") as f:
             f.create_group("h5md").attrs["version"] = np.array([1, 1], dtype=np.int32)
             creator = f.create_group("h5md/creator")
             creator.attrs["name"] = "dembond"
@@ -128,7 +130,8 @@ class ResultsWriter:
             if getattr(err, "errno", None) is not None:
                 raise
             raise ValueError(f"{self.path} is not a readable HDF5 file ({err})") from None
-        with f:
+        f.close()
+        with h5_file(self.path, "a") as f:
             if f"{PARTICLES}/radius" not in f:
                 raise ValueError(f"{self.path} holds no {PARTICLES}/radius: not the results of this run")
             stored = f[f"{PARTICLES}/radius"].shape[0]
@@ -147,7 +150,8 @@ class ResultsWriter:
         on, /bonds/state."""
         self.has_bonds = True
         self.n_bonds = len(bond_i)
-        with h5py.File(self.path, "a") as f:
+        require_free_space(self.path, 17 * self.n_bonds)
+        with h5_file(self.path, "a") as f:
             f.create_dataset("bonds/i", data=np.asarray(bond_i, dtype=np.int64))
             f.create_dataset("bonds/j", data=np.asarray(bond_j, dtype=np.int64))
             self._require_layout(f)
@@ -157,7 +161,8 @@ class ResultsWriter:
         """Append one snapshot (and any buffered observables); bond_state uses BOND_STATE_CODES."""
         if self.has_bonds and bond_state is None:
             raise ValueError("this run has bonds: write_frame needs bond_state")
-        with h5py.File(self.path, "a") as f:
+        require_free_space(self.path, 72 * self.n_particles + self.n_bonds)
+        with h5_file(self.path, "a") as f:
             for field, data in zip(FRAME_FIELDS, (position, velocity, angular_velocity)):
                 _append(f[f"{PARTICLES}/{field}"], [step], [time],
                         np.asarray(data, dtype=np.float64)[None])
@@ -186,7 +191,8 @@ class ResultsWriter:
 
         The sidecar lists every frame, so it is rewritten here rather than per frame.
         """
-        with h5py.File(self.path, "a") as f:
+        require_free_space(self.path, 8 * len(self._pending) * len(self.observables))
+        with h5_file(self.path, "a") as f:
             self._append_pending(f)
             f.flush()
         self._write_xdmf()

@@ -111,3 +111,45 @@ def test_a_real_failing_write_before_the_first_checkpoint(tmp_path):
     assert len(result.stderr.strip().splitlines()) == 1, result.stderr
     again = dembond("run", deck, "-q", "--overwrite")
     assert again.returncode == 0, again.stderr
+
+
+@pytest.fixture
+def small_disk(tmp_path):
+    """A tmpfs mounted under tmp_path (skipped where mounting is not allowed); yields (path, resize)."""
+    mount_point = tmp_path / "disk"
+    mount_point.mkdir()
+    if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=64m", "tmpfs", str(mount_point)],
+                      capture_output=True).returncode != 0:
+        pytest.skip("cannot mount a tmpfs here (needs root)")
+
+    def resize(nbytes):
+        subprocess.run(["mount", "-o", f"remount,size={nbytes // 1024}k", str(mount_point)], check=True)
+
+    try:
+        yield mount_point, resize
+    finally:
+        subprocess.run(["umount", "-l", str(mount_point)])
+
+
+def test_a_real_full_disk_mid_run_is_one_line_and_resumes_exactly(tmp_path, small_disk):
+    """A settling bed on a tmpfs too small for its outputs: the run stops at the first write that
+    does not fit (exit 1, one line, no traceback, no crash at exit), and once the disk is grown,
+    resume gives the results of the run on an ample disk bit for bit."""
+    from dembond.io.hdf5 import FREE_SPACE_MARGIN
+    from run_scenes import slow_deck
+
+    assert dembond("run", slow_deck(tmp_path, "ample"), "-q").returncode == 0
+    needed = sum(p.stat().st_size for p in (tmp_path / "ample").iterdir())
+    disk, resize = small_disk
+    resize(FREE_SPACE_MARGIN + int(0.8 * needed))
+    deck = slow_deck(tmp_path, "ample")
+    deck.write_text(deck.read_text().replace(str(tmp_path / "ample"), str(disk / "ample")))
+    result = dembond("run", deck, "-q")
+    assert result.returncode == 1, result.stderr
+    assert result.stderr.count("\n") == 1 and "No space left on device" in result.stderr, result.stderr
+    info = json.loads((disk / "ample" / "run_info.json").read_text())
+    assert info["status"] == "interrupted" and info["steps"] > 0, info
+    resize(64 * 1024 * 1024)
+    resumed = dembond("resume", disk / "ample" / "checkpoint.h5", "-q")
+    assert resumed.returncode == 0, resumed.stderr
+    assert_same_run(tmp_path / "ample", disk / "ample")
