@@ -154,10 +154,18 @@ def test_textual_edits_give_a_deck_or_located_errors(tmp_path, content):
     _check_in_process(tmp_path, content)
 
 
+@pytest.fixture
+def only_with_slow(request):
+    """Slow cases run only when asked for (`-m slow`), not in a plain `pytest` run."""
+    selected = request.config.getoption("markexpr") or ""
+    if "slow" not in selected or "not slow" in selected:
+        pytest.skip("runs with -m slow")
+
+
 @pytest.mark.slow
 @THOROUGH
 @given(content=st.one_of(structural_edits(), textual_edits()))
-def test_thousands_of_edits_give_a_deck_or_located_errors(tmp_path, content):
+def test_thousands_of_edits_give_a_deck_or_located_errors(tmp_path, only_with_slow, content):
     _check_in_process(tmp_path, content)
 
 
