@@ -8,6 +8,7 @@ results it would have had alone.
 """
 
 import json
+import shutil
 import signal
 
 import numpy as np
@@ -69,9 +70,21 @@ def test_a_deck_refused_by_the_engine_leaves_nothing_behind(tmp_path):
     assert dembond("run", fixed, "-q").returncode == 0
 
 
-def test_resume_of_a_finished_run_says_so_and_changes_no_file(tmp_path):
-    deck = impact_deck(tmp_path, "done", end=3.0e-5)
-    assert dembond("run", deck, "-q").returncode == 0
+@pytest.fixture(scope="module")
+def finished_run(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("finished")
+    assert dembond("run", impact_deck(tmp, "done", end=3.0e-5), "-q").returncode == 0
+    return tmp / "done"
+
+
+@pytest.fixture
+def finished(tmp_path, finished_run):
+    """A copy of a finished run (a run directory is self-contained: resume finds it by the checkpoint)."""
+    shutil.copytree(finished_run, tmp_path / "done")
+    return tmp_path / "done"
+
+
+def test_resume_of_a_finished_run_says_so_and_changes_no_file(tmp_path, finished):
     before = snapshot(tmp_path / "done")
     result = dembond("resume", tmp_path / "done" / "checkpoint.h5")
     assert result.returncode == 0, result.stderr
@@ -83,13 +96,11 @@ def test_resume_of_a_finished_run_says_so_and_changes_no_file(tmp_path):
 
 @pytest.mark.parametrize("until, reason", [(1.0e-5, "before the run's current time"), ("nan", "finite"),
                                            ("-1", "positive")])
-def test_resume_until_in_the_past_or_not_a_time_is_refused(tmp_path, until, reason):
-    deck = impact_deck(tmp_path, "short", end=3.0e-5)
-    assert dembond("run", deck, "-q").returncode == 0
-    before = snapshot(tmp_path / "short")
-    result = dembond("resume", tmp_path / "short" / "checkpoint.h5", "--until", until)
+def test_resume_until_in_the_past_or_not_a_time_is_refused(finished, until, reason):
+    before = snapshot(finished)
+    result = dembond("resume", finished / "checkpoint.h5", "--until", until)
     assert result.returncode == 2 and reason in result.stderr and "Traceback" not in result.stderr
-    assert snapshot(tmp_path / "short") == before
+    assert snapshot(finished) == before
 
 
 def test_split_run_ending_off_the_sampling_grid_equals_the_uninterrupted_run(tmp_path):
