@@ -1,6 +1,7 @@
 """Property-based deck fuzzing (hypothesis): whatever the file holds, loading it either gives a valid
-deck or a DeckError whose every issue names the file and a line (exit 2 on the command line),
-never another exception.
+deck or a DeckError whose every issue names the file and a line, and the key for anything beyond
+the file's text (YAML syntax, encoding, size limits) (exit 2 on the command line), never another
+exception.
 
 Two kinds of damage to a valid deck exercising every section: structural edits (a value replaced by
 any YAML value, a key removed, an unknown key added) and textual edits (characters and bytes inserted,
@@ -128,10 +129,13 @@ def _check_in_process(tmp_path, content):
         for issue in err.issues:
             assert issue.file == str(path) and issue.line is not None, issue.format()
             assert issue.format().startswith(f"{path}:{issue.line}:"), issue.format()
+            # what is not about the file's text (YAML syntax, limits, encoding) names its key
+            assert issue.key_path or issue.message.startswith(FILE_LEVEL), issue.format()
         return
     resolved_yaml(deck)  # a valid deck also prints
 
 
+FILE_LEVEL = ("invalid YAML", "invalid deck", "a NUL byte", "not UTF-8", "the deck must be a mapping")
 FAST = settings(max_examples=300, deadline=None, database=None,
                 suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
 THOROUGH = settings(FAST, max_examples=3000)
