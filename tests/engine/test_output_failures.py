@@ -122,8 +122,8 @@ def small_disk(tmp_path):
                       capture_output=True).returncode != 0:
         pytest.skip("cannot mount a tmpfs here (needs root)")
 
-    def resize(nbytes):
-        subprocess.run(["mount", "-o", f"remount,size={nbytes // 1024}k", str(mount_point)], check=True)
+    def resize(nbytes, mode="rw"):
+        subprocess.run(["mount", "-o", f"remount,{mode},size={nbytes // 1024}k", str(mount_point)], check=True)
 
     try:
         yield mount_point, resize
@@ -153,3 +153,20 @@ def test_a_real_full_disk_mid_run_is_one_line_and_resumes_exactly(tmp_path, smal
     resumed = dembond("resume", disk / "ample" / "checkpoint.h5", "-q")
     assert resumed.returncode == 0, resumed.stderr
     assert_same_run(tmp_path / "ample", disk / "ample")
+
+
+def test_a_read_only_run_directory_is_one_line_and_resumes_once_writable(small_disk, reference):
+    """The disk turns read-only between a run and its resume: resume exits 1 with one line (EROFS)
+    and changes nothing; writable again, the resume completes to the uninterrupted results."""
+    disk, resize = small_disk
+    deck = impact_deck(disk, "whole", end=1.5e-4)
+    assert dembond("run", deck, "-q").returncode == 0
+    resize(64 * 1024 * 1024, mode="ro")
+    refused = dembond("resume", disk / "whole" / "checkpoint.h5", "--until", END, "-q")
+    assert refused.returncode == 1, refused.stderr
+    assert "Read-only file system" in refused.stderr and "Traceback" not in refused.stderr
+    assert len(refused.stderr.strip().splitlines()) == 1, refused.stderr
+    resize(64 * 1024 * 1024, mode="rw")
+    resumed = dembond("resume", disk / "whole" / "checkpoint.h5", "--until", END, "-q")
+    assert resumed.returncode == 0, resumed.stderr
+    assert_same_run(reference, disk / "whole")
