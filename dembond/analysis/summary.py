@@ -17,6 +17,9 @@ from dembond.io.timeseries import read_timeseries
 from dembond.analysis.values import json_number as _number
 
 
+BALANCE_FLAG = 0.01  # relative energy-balance drift above which the summary warns (engine/drift.py)
+
+
 class SummaryError(Exception):
     """The directory is not a dembond run directory."""
 
@@ -65,6 +68,13 @@ def summarize_run(run_dir: str | os.PathLike) -> dict:
     for required in ("run_info.json", "timeseries.csv"):
         if not (run_dir / required).is_file():
             raise SummaryError(f"{run_dir} is not a dembond run directory (no {required})")
+    try:
+        return _summarize(run_dir)
+    except (OSError, ValueError, yaml.YAMLError) as err:
+        raise SummaryError(f"cannot summarize {run_dir}: {err}") from None
+
+
+def _summarize(run_dir: Path) -> dict:
     info = _load_json(run_dir / "run_info.json")
     provenance = _load_json(run_dir / "provenance.json")
     resolved = _load_yaml(run_dir / "resolved.yaml")
@@ -143,7 +153,12 @@ def _energy_summary(series) -> dict:
     drift = float(np.max(np.abs(balance - balance[0])))
     scale = max(float(np.max(np.abs(series[t]))) for t in ENERGY_TERMS if t in series)
     out["balance_drift"] = _number(drift)
-    out["balance_drift_relative"] = _number(drift / scale) if scale > 0 else None
+    relative = drift / scale if scale > 0 else None
+    out["balance_drift_relative"] = _number(relative)
+    out["balance_warning"] = (
+        f"the energy balance drifted by {100 * relative:.3g} % of the largest energy term (over "
+        f"{100 * BALANCE_FLAG:g} %): the integration created or lost energy, so the results are suspect; run "
+        f"again with a smaller time.dt (or dt: auto)") if relative is not None and relative > BALANCE_FLAG else None
     return out
 
 
@@ -188,6 +203,32 @@ def write_summary(run_dir: str | os.PathLike, summary: dict) -> None:
     atomic_write_text(run_dir / "summary.csv", buffer.getvalue())
 
 
+# SI units of the summary's quantities, by the last part of their dotted key (counts, names and
+# flags have none); the first matching rule wins.
+_UNIT_RULES = (
+    (("particle_steps_per_s",), "1/s"),
+    (("wall_time_s", "dt", "rayleigh_time", "bond_limit", "simulated_time"), "s"),
+    (("_relative", "_ratio", "_fraction", "r_squared", "post_peak_drop", "coordination", "strain",
+      "strain_at_peak", "final_strain", "strain_range"), "-"),
+    (("_time", "time_at_peak", "time_of_kinetic_energy_max"), "s"),
+    (("_energy", "work_in", "balance_drift", "kinetic_energy_max", "kinetic_energy_final"), "J"),
+    (("force", "_fx", "_fy", "_fz"), "N"),
+    (("final_position", "displacement_at_peak", "displacement"), "m"),
+    (("stress", "youngs_modulus", "stress_range", "intercept"), "Pa"),
+    (("frequency",), "Hz"),
+    (("worn_volume", "worn_volume_per_cycle"), "m^3"),
+)
+
+
+def unit_of(key: str) -> str:
+    """The SI unit of a flattened summary key ('' for counts, names and flags)."""
+    last = key.rsplit(".", 1)[-1]
+    for endings, unit in _UNIT_RULES:
+        if any(last == e or (e.startswith("_") and last.endswith(e)) or last.endswith("_" + e) for e in endings):
+            return unit
+    return ""
+
+
 def _display(value) -> str:
     if value is None:
         return "-"
@@ -199,6 +240,11 @@ def _display(value) -> str:
 
 
 def format_summary_table(summary: dict) -> str:
+    """One line per quantity: key, value and its SI unit in brackets."""
     flat = flatten(summary)
     width = max((len(key) for key in flat), default=0)
-    return "\n".join(f"{key:<{width}}  {_display(value)}" for key, value in flat.items())
+    lines = []
+    for key, value in flat.items():
+        unit = unit_of(key) if value is not None and not isinstance(value, (str, bool)) else ""
+        lines.append(f"{key:<{width}}  {_display(value)}" + (f" [{unit}]" if unit else ""))
+    return "\n".join(lines)

@@ -532,6 +532,9 @@ class Time(DeckModel):
     bond_fraction: Annotated[Fraction, key("auto dt: this fraction of the bonds' stability limit 2/omega_max",
                                            "-")] = 0.2
     allow_unstable: Annotated[bool, Strict(), key("accept a given dt above the stable limit", "-")] = False
+    max_energy_drift: Annotated[Optional[Positive], key(
+        "largest accepted drift of the energy balance, as a fraction of the largest energy term; the run stops "
+        "(exit 3) beyond it. Unset: 0.01 when allow_unstable is true, else not watched", "-")] = None
 
 
 class ForceDrop(DeckModel):

@@ -16,6 +16,7 @@ import numpy as np
 
 from dembond import __version__
 from dembond.io.atomic import atomic_write_text
+from dembond.io.hdf5 import h5_file, require_free_space
 
 PARTICLES = "particles/all"
 FRAME_FIELDS = ("position", "velocity", "angular_velocity")
@@ -79,7 +80,10 @@ class ResultsWriter:
 
     def __init__(self, path: str | os.PathLike, *, ids: np.ndarray, radius: np.ndarray,
                  observables: Sequence[str], bond_i: np.ndarray | None = None,
-                 bond_j: np.ndarray | None = None, resume_step: int | None = None):
+                 bond_j: np.ndarray | None = None, resume_step: int | None = None,
+                 frame_resume_step: int | None = None):
+        """resume_step: keep the observables up to this step; frame_resume_step (default the same):
+        keep the frames up to this one."""
         self.path = Path(path)
         self.xdmf_path = self.path.with_suffix(".xdmf")
         self.n_particles = len(radius)
@@ -93,11 +97,12 @@ class ResultsWriter:
         if resume_step is None:
             self._create(np.asarray(ids), np.asarray(radius), bond_i, bond_j)
         else:
-            self._resume(resume_step)
+            self._resume(resume_step, resume_step if frame_resume_step is None else frame_resume_step)
         self._write_xdmf()
 
     def _create(self, ids, radius, bond_i, bond_j) -> None:
-        with h5py.File(self.path, "w") as f:
+        require_free_space(self.path, 16 * self.n_particles)
+        with h5_file(self.path, "w") as f:
             f.create_group("h5md").attrs["version"] = np.array([1, 1], dtype=np.int32)
             creator = f.create_group("h5md/creator")
             creator.attrs["name"] = "dembond"
@@ -117,16 +122,28 @@ class ResultsWriter:
         for column in self.observables:
             _require_series(f, f"observables/{column}", (), np.float64)
 
-    def _resume(self, resume_step: int) -> None:
+    def _resume(self, resume_step: int, frame_resume_step: int) -> None:
         if not self.path.is_file():
-            raise FileNotFoundError(f"cannot resume: {self.path} is missing")
-        with h5py.File(self.path, "a") as f:
+            raise ValueError(f"{self.path} is missing")
+        try:
+            f = h5py.File(self.path, "a")
+        except OSError as err:
+            if getattr(err, "errno", None) is not None:
+                raise
+            raise ValueError(f"{self.path} is not a readable HDF5 file ({err})") from None
+        f.close()
+        with h5_file(self.path, "a") as f:
+            if f"{PARTICLES}/radius" not in f:
+                raise ValueError(f"{self.path} holds no {PARTICLES}/radius: not the results of this run")
             stored = f[f"{PARTICLES}/radius"].shape[0]
             if stored != self.n_particles:
                 raise ValueError(f"cannot resume {self.path}: it holds {stored} particles, "
                                  f"the run has {self.n_particles}")
+            if not self.has_bonds:  # bonds formed after the checkpoint resumed from: they form again
+                if "bonds" in f:
+                    del f["bonds"]
             for group in _series_groups(f):
-                _truncate(f[group], resume_step)
+                _truncate(f[group], resume_step if group.startswith("observables/") else frame_resume_step)
             self._require_layout(f)
 
     def add_bonds(self, bond_i: np.ndarray, bond_j: np.ndarray) -> None:
@@ -134,7 +151,8 @@ class ResultsWriter:
         on, /bonds/state."""
         self.has_bonds = True
         self.n_bonds = len(bond_i)
-        with h5py.File(self.path, "a") as f:
+        require_free_space(self.path, 17 * self.n_bonds)
+        with h5_file(self.path, "a") as f:
             f.create_dataset("bonds/i", data=np.asarray(bond_i, dtype=np.int64))
             f.create_dataset("bonds/j", data=np.asarray(bond_j, dtype=np.int64))
             self._require_layout(f)
@@ -161,7 +179,8 @@ class ResultsWriter:
         match frames by step (analysis/frames.py)."""
         if self.has_bonds and bond_state is None:
             raise ValueError("this run has bonds: write_frame needs bond_state")
-        with h5py.File(self.path, "a") as f:
+        require_free_space(self.path, 72 * self.n_particles + self.n_bonds)
+        with h5_file(self.path, "a") as f:
             for field, data in zip(FRAME_FIELDS, (position, velocity, angular_velocity)):
                 _append(f[f"{PARTICLES}/{field}"], [step], [time],
                         np.asarray(data, dtype=np.float64)[None])
@@ -194,7 +213,8 @@ class ResultsWriter:
 
         The sidecar lists every frame, so it is rewritten here rather than per frame.
         """
-        with h5py.File(self.path, "a") as f:
+        require_free_space(self.path, 8 * len(self._pending) * len(self.observables))
+        with h5_file(self.path, "a") as f:
             self._append_pending(f)
             f.flush()
         self._write_xdmf()
