@@ -24,8 +24,8 @@ def _frame0(run_dir):
       proves="a `pack` source delivers the fraction and the size distribution the deck asks for", quick=True)
 def packing(rec):
     """`dembond run` of a deck whose particles are a `pack` source: a cylinder D = 8 mm, H = 16 mm,
-    radii uniform in [0.4, 0.6] mm, solid fraction 0.55 (about 800 spheres; one step, the frame at
-    t = 0 is read from results.h5). Expected: the fraction within 0.005 of the target (the
+    radii uniform in [0.4, 0.6] mm, solid fraction 0.55 (about 800 spheres; a few steps, the frame
+    at t = 0 is read from results.h5). Expected: the fraction within 0.005 of the target (the
     packer's own guarantee, tests/unit/test_packing.py); the radii uniform on [R_min, R_max]
     (Kolmogorov-Smirnov statistic sqrt(n) D below 1.628, the 1 % critical value); the largest
     overlap at most 1e-3 of the mean radius; every sphere inside the cylinder."""
@@ -35,7 +35,7 @@ def packing(rec):
                            "region": {"cylinder": {"base": [0.0, 0.0, 0.0], "axis": [0.0, 0.0, 1.0],
                                                    "radius": radius, "height": height}},
                            "radius": {"distribution": "uniform", "min": R_MIN, "max": R_MAX},
-                           "solid_fraction": target}}], seed=4, end=1.0e-9)
+                           "solid_fraction": target}}], seed=4, end=1.0e-6)
     deck["output"] = {"sample_every": 1.0, "frames_every": 1.0, "checkpoint_every": 1.0}
     run_dir, _ = scenes.run(deck, rec.work_dir)
     pos, r = _frame0(run_dir)
