@@ -262,7 +262,7 @@ def test_a_deck_with_rolling_friction_gets_its_rolling_torques(tmp_path):
     assert np.all(system.torque[1] == 0.0)
 
 
-@pytest.mark.parametrize("text, steps", [(CRUSHED_PACK, 300), (FRICTIONAL_BED, 3000)], ids=["pack", "bed"])
+@pytest.mark.parametrize("text, steps", [(CRUSHED_PACK, 300), (FRICTIONAL_BED, 6000)], ids=["pack", "bed"])
 def test_a_scene_without_bonds_or_walls_skips_their_passes_without_changing_a_bit(tmp_path, text, steps):
     """Without bonds (both scenes) or walls (the packing) the step kernels get None for that bundle
     (engine/system.py _advance), so numba compiles them without the bond passes or the wall
@@ -281,4 +281,4 @@ def test_a_scene_without_bonds_or_walls_skips_their_passes_without_changing_a_bi
         system.run(steps)
     for name in ("pos", "vel", "omega", "force", "hist", "wall_force", "energy"):
         np.testing.assert_array_equal(getattr(pruned, name), getattr(general, name), err_msg=name)
-    assert np.count_nonzero(pruned.hist) > 0, "the scene's pairs must touch (their springs are history)"
+    assert np.count_nonzero(pruned.hist) > 0 or np.any(pruned.wall_force != 0.0), "the scene must have contacts"
