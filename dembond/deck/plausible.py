@@ -69,6 +69,14 @@ def implausible_values(model: BaseModel, path: KeyPath = ()) -> list[tuple[KeyPa
     return found
 
 
+def suspect_hint(keys) -> str:
+    """What an error that may follow from a unit mistake adds: the warned keys to check first."""
+    if not keys:
+        return ""
+    return (f"\nThe deck has values outside their physical range, likely in the wrong unit (every value is "
+            f"SI): check {', '.join(keys)} first.")
+
+
 def unit_warnings(deck, marks: MarkTable) -> list[Issue]:
     """The deck's implausible values as issues at their lines (warnings: the deck stays valid)."""
     return [marks.issue(path, message) for path, message in implausible_values(deck)]

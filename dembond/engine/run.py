@@ -27,6 +27,8 @@ import yaml
 from .. import __version__
 from ..analysis.export import export_new_frames
 from ..analysis.summary import format_summary_table, summarize_run, write_summary
+from ..deck.errors import dotted
+from ..deck.plausible import suspect_hint
 from ..io.atomic import atomic_path, atomic_write_text, remove_leftover_temps
 from ..io.checkpoint import CheckpointDamagedError, CheckpointError, previous_path, read_checkpoint
 from ..io.events import EventWriter
@@ -387,10 +389,7 @@ class RunController:
         except OSError:
             pass  # the instability is the news; a full disk as well would only hide it
         message = explain_instability(str(err), self.system, self.scene, self.resolved["time"])  # + bond advice
-        suspects = self.scene.dt_info.get("suspect_keys", [])
-        if suspects:
-            message += (f"\nThe deck has values outside their physical range, likely in the wrong unit (every "
-                        f"value is SI): check {', '.join(suspects)} first.")
+        message += suspect_hint(self.scene.dt_info.get("suspect_keys", []))
         self.progress.message(f"error: {message}", always=True)
         self.progress.close()
 
@@ -472,7 +471,8 @@ def _check_end(deck, dt):
     steps = deck.time.end / dt
     if steps < 1.0:
         raise deck.error_at(("time", "end"), f"time.end = {deck.time.end!r} s is shorter than one time step "
-                                             f"(dt = {dt:.4g} s): the run would do nothing")
+                                             f"(dt = {dt:.4g} s): the run would do nothing"
+                                             + suspect_hint([dotted(i.key_path) for i in deck.unit_warnings]))
 
 
 def start_run(deck, deck_text, resolved_text, run_dir, quiet=False, threads=None, prepare=None):

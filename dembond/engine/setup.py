@@ -11,6 +11,7 @@ from .bonding import bond_time_limit, form_bonds
 from .materials import interaction_tables, rayleigh_time
 from .particles import build_particles, select_group
 from ..deck.errors import dotted
+from ..deck.plausible import suspect_hint
 from .stability import impact_warnings
 from .specialise import scene_flags
 from .system import System
@@ -69,7 +70,8 @@ def choose_time_step(deck, rayleigh, bond_limit, bond_particle):
             raise deck.error_at(
                 ("time", "dt"),
                 f"dt = {time.dt:.4g} s is above {what} and would be unstable; use dt <= {auto:.4g} s "
-                f"(or 'auto'), or set time.allow_unstable: true")
+                f"(or 'auto'), or set time.allow_unstable: true"
+                + suspect_hint([dotted(i.key_path) for i in deck.unit_warnings]))
     info.update(dt=float(time.dt), dt_source="user")
     return info
 

@@ -131,6 +131,7 @@ def small_disk(tmp_path):
         subprocess.run(["umount", "-l", str(mount_point)])
 
 
+@pytest.mark.slow
 def test_a_real_full_disk_mid_run_is_one_line_and_resumes_exactly(tmp_path, small_disk):
     """A settling bed on a tmpfs too small for its outputs: the run stops at the first write that
     does not fit (exit 1, one line, no traceback, no crash at exit), and once the disk is grown,
@@ -155,6 +156,7 @@ def test_a_real_full_disk_mid_run_is_one_line_and_resumes_exactly(tmp_path, smal
     assert_same_run(tmp_path / "ample", disk / "ample")
 
 
+@pytest.mark.slow
 def test_a_read_only_run_directory_is_one_line_and_resumes_once_writable(small_disk, reference):
     """The disk turns read-only between a run and its resume: resume exits 1 with one line (EROFS)
     and changes nothing; writable again, the resume completes to the uninterrupted results."""

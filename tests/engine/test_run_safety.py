@@ -103,6 +103,7 @@ def test_resume_until_in_the_past_or_not_a_time_is_refused(finished, until, reas
     assert snapshot(finished) == before
 
 
+@pytest.mark.slow
 def test_split_run_ending_off_the_sampling_grid_equals_the_uninterrupted_run(tmp_path):
     """The first piece ends between two samples (its end row is off the grid); the resumed run must
     drop that row and frame, or the split run has one row more than the uninterrupted one."""

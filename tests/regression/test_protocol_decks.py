@@ -96,6 +96,7 @@ def _scaled_tension(tmp_path, k, name):
     return _run(path)["protocol"]
 
 
+@pytest.mark.slow
 def test_stiffness_and_strength_scaling(tmp_path):
     """Multiplying every stiffness- and strength-like input (particle E, S_n, S_t, sigma_max,
     tau_max) by k = 4 multiplies the modulus and the peak strength by 4 and leaves the strain at
@@ -107,7 +108,8 @@ def test_stiffness_and_strength_scaling(tmp_path):
     assert scaled["strain_at_peak"] == pytest.approx(base["strain_at_peak"], rel=0.005)
 
 
-@pytest.mark.parametrize("name", ["ucs", "brazilian", "three_point_bending", "direct_tension"])
+@pytest.mark.parametrize("name", ["ucs", "brazilian", pytest.param("three_point_bending", marks=pytest.mark.slow),
+                                  "direct_tension"])
 def test_example_protocol_deck_runs_at_reduced_size(tmp_path, name):
     """Each example protocol deck, with spheres 1.5x larger (about 3.4x fewer), runs to completion
     and its summary holds finite, physically sensible values: a positive strength, a peak before

@@ -103,6 +103,7 @@ def _run_state(directory, case):
         return None
 
 
+@pytest.mark.slow
 def test_killed_sweep_resumes_without_rerunning_finished_cases(local, tmp_path):
     study = tmp_path / "study"
     path = six_case_sweep(tmp_path, study)

@@ -5,9 +5,12 @@ import importlib.util
 import json
 import math
 
+import pytest
+
 from dembond.bench.accuracy import CSV_COLUMNS, run_accuracy
 
 
+@pytest.mark.slow
 def test_quick_accuracy_bench_writes_its_table_and_converges_at_second_order(tmp_path):
     """run_accuracy(quick=True): a few settings per case (about 10 s once the kernels are cached).
 

@@ -50,10 +50,23 @@ def test_validate_warns_and_still_exits_0(tmp_path):
 
 
 def test_an_instability_after_a_unit_warning_names_the_key(tmp_path, monkeypatch):
-    """E = 48 Pa instead of 48 GPa: the spheres at 10 m/s overlap by more than half a radius in the
-    first steps (exit 3), and the message points at the modulus, not only at the time step."""
+    """E = 48 Pa instead of 48 GPa, with the time step the real glass needs: the spheres at 10 m/s
+    sink into each other by more than half a radius (exit 3), and the message points at the
+    modulus, not only at the time step."""
     monkeypatch.chdir(tmp_path)
-    (tmp_path / "deck.yaml").write_text(IMPACT.replace("youngs_modulus: 4.8e10", "youngs_modulus: 48"))
+    text = IMPACT.replace("youngs_modulus: 4.8e10", "youngs_modulus: 48").replace("  end: 1.5e-4",
+                                                                                 "  end: 1.0e-3\n  dt: 1.0e-6")
+    (tmp_path / "deck.yaml").write_text(text)
     result = CliRunner().invoke(main, ["run", "deck.yaml", "-q"])
     assert result.exit_code == 3, result.output + result.stderr
     assert "check materials.glass.youngs_modulus first" in result.stderr
+
+
+def test_a_refusal_that_follows_from_a_unit_mistake_names_the_key(tmp_path, monkeypatch):
+    """E = 48 Pa: the automatic step grows with 1/sqrt(E) beyond the whole run, which is refused
+    (exit 2) naming time.end and, first, the modulus."""
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "deck.yaml").write_text(IMPACT.replace("youngs_modulus: 4.8e10", "youngs_modulus: 48"))
+    result = CliRunner().invoke(main, ["run", "deck.yaml", "-q"])
+    assert result.exit_code == 2, result.output + result.stderr
+    assert "time.end" in result.output and "check materials.glass.youngs_modulus first" in result.output

@@ -480,6 +480,7 @@ def tetrahedron_frequencies(tmp_path):
     return vib.min(), vib.max()
 
 
+@pytest.mark.slow
 def test_frame_indifference_tetrahedron(tmp_path):
     """Four spheres in a regular tetrahedron (6 bonds, 3 per sphere) vibrating in its A1 and A2
     modes (tetrahedron_frame_vibration), rest vs superposed on a rigid spin about the generic axis
@@ -516,7 +517,8 @@ def test_replica_reproduces_engine(tmp_path):
             assert np.abs(a - b).max() <= 1e-10 * np.abs(a).max(), f"{name}: {field} differs"
 
 
-@pytest.mark.parametrize("variant, passes", [("midpoint", True), ("projection", False), ("first_order", False)])
+@pytest.mark.parametrize("variant, passes", [pytest.param("midpoint", True, marks=pytest.mark.slow),
+                                             ("projection", False), ("first_order", False)])
 def test_frame_criterion_discriminates(tmp_path, variant, passes):
     """The frame-indifference criterion of the verification case bond-frame-about, run on
     the numpy replica (rest and spun run of the same variant) at a 5x faster spin (Omega = 5e-3
